@@ -1,0 +1,321 @@
+//! Sparse assembly (triplets to faer's compressed formats), Dirichlet
+//! elimination that keeps symmetry, and a factorisation that is computed
+//! once and reused for many right-hand sides.
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, Lu};
+use faer::sparse::{SparseColMat, SparseRowMat, Triplet};
+use faer::{MatMut, Side};
+use rayon::prelude::*;
+
+use crate::MeshError;
+
+pub type Csr = SparseRowMat<usize, f64>;
+pub type Csc = SparseColMat<usize, f64>;
+
+/// Matrix entries in coordinate form; duplicates are summed on conversion.
+#[derive(Debug, Clone, Default)]
+pub struct Triplets {
+    pub nrows: usize,
+    pub ncols: usize,
+    pub entries: Vec<Triplet<usize, usize, f64>>,
+}
+
+impl Triplets {
+    pub fn new(nrows: usize, ncols: usize) -> Self {
+        Triplets {
+            nrows,
+            ncols,
+            entries: Vec::new(),
+        }
+    }
+
+    #[inline]
+    pub fn push(&mut self, row: usize, col: usize, val: f64) {
+        self.entries.push(Triplet::new(row, col, val));
+    }
+
+    /// Add a dense local matrix (row-major, `rows.len() x cols.len()`).
+    pub fn add_block(&mut self, rows: &[usize], cols: &[usize], local: &[f64]) {
+        let nc = cols.len();
+        for (a, &r) in rows.iter().enumerate() {
+            for (b, &c) in cols.iter().enumerate() {
+                let v = local[a * nc + b];
+                if v != 0.0 {
+                    self.push(r, c, v);
+                }
+            }
+        }
+    }
+
+    pub fn to_csr(&self) -> Csr {
+        SparseRowMat::try_new_from_triplets(self.nrows, self.ncols, &self.entries)
+            .expect("triplet indices are checked on insertion by the assemblers")
+    }
+
+    pub fn to_csc(&self) -> Csc {
+        SparseColMat::try_new_from_triplets(self.nrows, self.ncols, &self.entries)
+            .expect("triplet indices are checked on insertion by the assemblers")
+    }
+}
+
+/// Assemble in parallel: `local(item, out)` appends the triplets of one item
+/// (usually a cell); items are processed in chunks on the rayon pool.
+pub fn assemble_parallel<F>(n_items: usize, nrows: usize, ncols: usize, local: F) -> Triplets
+where
+    F: Fn(usize, &mut Vec<Triplet<usize, usize, f64>>) + Sync,
+{
+    let chunks: Vec<Vec<Triplet<usize, usize, f64>>> = (0..n_items)
+        .into_par_iter()
+        .fold(Vec::new, |mut acc, i| {
+            local(i, &mut acc);
+            acc
+        })
+        .collect();
+    let mut t = Triplets::new(nrows, ncols);
+    t.entries.reserve(chunks.iter().map(Vec::len).sum());
+    for c in chunks {
+        t.entries.extend(c);
+    }
+    t
+}
+
+/// y = A x for a CSR matrix.
+pub fn csr_mul(a: &Csr, x: &[f64], y: &mut [f64]) {
+    let a = a.as_ref();
+    let (ptr, idx, val) = (a.symbolic().row_ptr(), a.symbolic().col_idx(), a.val());
+    y.par_iter_mut().enumerate().for_each(|(r, yr)| {
+        let mut s = 0.0;
+        for k in ptr[r]..ptr[r + 1] {
+            s += val[k] * x[idx[k]];
+        }
+        *yr = s;
+    });
+}
+
+/// y = A^T x for a CSR matrix (serial scatter; used for conservative transfer).
+pub fn csr_mul_transpose(a: &Csr, x: &[f64], y: &mut [f64]) {
+    let a = a.as_ref();
+    let (ptr, idx, val) = (a.symbolic().row_ptr(), a.symbolic().col_idx(), a.val());
+    y.iter_mut().for_each(|v| *v = 0.0);
+    for r in 0..a.nrows() {
+        for k in ptr[r]..ptr[r + 1] {
+            y[idx[k]] += val[k] * x[r];
+        }
+    }
+}
+
+/// Which dofs are prescribed (Dirichlet) and which are free.
+#[derive(Debug, Clone)]
+pub struct DofPartition {
+    /// For each global dof: its index among the free dofs, or `None`.
+    free_index: Vec<Option<usize>>,
+    /// For each global dof: its index among the constrained dofs, or `None`.
+    fixed_index: Vec<Option<usize>>,
+    pub free: Vec<usize>,
+    pub fixed: Vec<usize>,
+}
+
+impl DofPartition {
+    /// `fixed` may contain duplicates; they are merged.
+    pub fn new(n: usize, fixed: &[usize]) -> Self {
+        let mut is_fixed = vec![false; n];
+        for &d in fixed {
+            is_fixed[d] = true;
+        }
+        let (mut free, mut fixed) = (Vec::new(), Vec::new());
+        let mut free_index = vec![None; n];
+        let mut fixed_index = vec![None; n];
+        for d in 0..n {
+            if is_fixed[d] {
+                fixed_index[d] = Some(fixed.len());
+                fixed.push(d);
+            } else {
+                free_index[d] = Some(free.len());
+                free.push(d);
+            }
+        }
+        DofPartition {
+            free_index,
+            fixed_index,
+            free,
+            fixed,
+        }
+    }
+
+    pub fn n_total(&self) -> usize {
+        self.free_index.len()
+    }
+
+    pub fn fixed_position(&self, dof: usize) -> Option<usize> {
+        self.fixed_index[dof]
+    }
+
+    /// Split A into the free-free block (CSC, for factorisation) and the
+    /// free-fixed block (CSR, to move prescribed values to the right-hand side).
+    pub fn split(&self, a: &Csr) -> (Csc, Csr) {
+        let a = a.as_ref();
+        let (ptr, idx, val) = (a.symbolic().row_ptr(), a.symbolic().col_idx(), a.val());
+        let mut ff = Triplets::new(self.free.len(), self.free.len());
+        let mut fc = Triplets::new(self.free.len(), self.fixed.len());
+        for (fr, &r) in self.free.iter().enumerate() {
+            for k in ptr[r]..ptr[r + 1] {
+                let c = idx[k];
+                match (self.free_index[c], self.fixed_index[c]) {
+                    (Some(fcol), _) => ff.push(fr, fcol, val[k]),
+                    (None, Some(ccol)) => fc.push(fr, ccol, val[k]),
+                    _ => unreachable!("every dof is free or fixed"),
+                }
+            }
+        }
+        (ff.to_csc(), fc.to_csr())
+    }
+}
+
+/// A factorised matrix: Cholesky for symmetric positive definite systems,
+/// LU with partial pivoting otherwise.
+pub enum Factorization {
+    Cholesky(Llt<usize, f64>),
+    Lu(Lu<usize, f64>),
+}
+
+impl Factorization {
+    pub fn cholesky(a: &Csc) -> Result<Self, MeshError> {
+        a.sp_cholesky(Side::Lower)
+            .map(Factorization::Cholesky)
+            .map_err(|e| MeshError::Solve(format!("Cholesky factorisation failed: {e:?}")))
+    }
+
+    pub fn lu(a: &Csc) -> Result<Self, MeshError> {
+        a.sp_lu()
+            .map(Factorization::Lu)
+            .map_err(|e| MeshError::Solve(format!("LU factorisation failed: {e:?}")))
+    }
+
+    /// Overwrite `rhs` with the solution.
+    pub fn solve_in_place(&self, rhs: &mut [f64]) {
+        let n = rhs.len();
+        let m = MatMut::from_column_major_slice_mut(rhs, n, 1);
+        match self {
+            Factorization::Cholesky(f) => f.solve_in_place(m),
+            Factorization::Lu(f) => f.solve_in_place(m),
+        }
+    }
+}
+
+/// A linear system A x = b with prescribed values on some dofs, eliminated
+/// symmetrically (A_ff x_f = b_f - A_fc g) and factorised once.
+pub struct ConstrainedSystem {
+    pub partition: DofPartition,
+    factor: Factorization,
+    free_fixed: Csr,
+}
+
+impl ConstrainedSystem {
+    /// Factorise the free block of `a` with Cholesky if `symmetric`, else LU.
+    pub fn new(a: &Csr, partition: DofPartition, symmetric: bool) -> Result<Self, MeshError> {
+        let (ff, fc) = partition.split(a);
+        let factor = if symmetric {
+            Factorization::cholesky(&ff)?
+        } else {
+            Factorization::lu(&ff)?
+        };
+        Ok(ConstrainedSystem {
+            partition,
+            factor,
+            free_fixed: fc,
+        })
+    }
+
+    /// Solve with the full right-hand side `b` and the prescribed values `g`
+    /// (one per fixed dof, in `partition.fixed` order). Returns the full solution.
+    pub fn solve(&self, b: &[f64], g: &[f64]) -> Vec<f64> {
+        let p = &self.partition;
+        let mut rhs: Vec<f64> = p.free.iter().map(|&d| b[d]).collect();
+        let mut lift = vec![0.0; p.free.len()];
+        csr_mul(&self.free_fixed, g, &mut lift);
+        for (r, l) in rhs.iter_mut().zip(&lift) {
+            *r -= l;
+        }
+        self.factor.solve_in_place(&mut rhs);
+        let mut x = vec![0.0; p.n_total()];
+        for (&d, &v) in p.free.iter().zip(&rhs) {
+            x[d] = v;
+        }
+        for (&d, &v) in p.fixed.iter().zip(g) {
+            x[d] = v;
+        }
+        x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 1D Laplacian with u(0) = 1, u(1) = 3: the discrete solution is linear.
+    fn laplace_1d(n: usize) -> Csr {
+        let mut t = Triplets::new(n + 1, n + 1);
+        for e in 0..n {
+            t.add_block(&[e, e + 1], &[e, e + 1], &[1.0, -1.0, -1.0, 1.0]);
+        }
+        t.to_csr()
+    }
+
+    #[test]
+    fn dirichlet_elimination_reproduces_linear_solution() {
+        let n = 10;
+        let a = laplace_1d(n);
+        for symmetric in [true, false] {
+            let sys = ConstrainedSystem::new(&a, DofPartition::new(n + 1, &[0, n, 0]), symmetric)
+                .unwrap();
+            let x = sys.solve(&vec![0.0; n + 1], &[1.0, 3.0]);
+            for (i, v) in x.iter().enumerate() {
+                assert!((v - (1.0 + 2.0 * i as f64 / n as f64)).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn free_block_stays_symmetric() {
+        let a = laplace_1d(6);
+        let p = DofPartition::new(7, &[0, 3]);
+        let (ff, _) = p.split(&a);
+        let dense = ff.to_dense();
+        for i in 0..dense.nrows() {
+            for j in 0..dense.ncols() {
+                assert_eq!(dense[(i, j)], dense[(j, i)]);
+            }
+        }
+    }
+
+    #[test]
+    fn parallel_assembly_equals_serial_and_transpose_product() {
+        let n = 50;
+        let t = assemble_parallel(n, n + 1, n + 1, |e, out| {
+            for (r, c, v) in [
+                (e, e, 1.0),
+                (e, e + 1, -2.0),
+                (e + 1, e, -1.5),
+                (e + 1, e + 1, 1.0),
+            ] {
+                out.push(Triplet::new(r, c, v));
+            }
+        });
+        let a = t.to_csr();
+        let x: Vec<f64> = (0..=n).map(|i| (i as f64).sin()).collect();
+        let mut y = vec![0.0; n + 1];
+        let mut yt = vec![0.0; n + 1];
+        csr_mul(&a, &x, &mut y);
+        csr_mul_transpose(&a, &x, &mut yt);
+        let dense = a.to_dense();
+        for i in 0..=n {
+            let (mut s, mut st) = (0.0, 0.0);
+            for j in 0..=n {
+                s += dense[(i, j)] * x[j];
+                st += dense[(j, i)] * x[j];
+            }
+            assert!((s - y[i]).abs() < 1e-12 && (st - yt[i]).abs() < 1e-12);
+        }
+    }
+}
