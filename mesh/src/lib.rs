@@ -8,13 +8,15 @@
 //! - [`sparse`]: assembly into faer matrices, Dirichlet elimination and
 //!   reusable factorisations;
 //! - [`expr`]: expressions of x, y, z, t used in configs;
-//! - [`io`]: Gmsh input, VTU/PVD output.
+//! - [`io`]: Gmsh input, VTU/PVD output;
+//! - [`geometry`]: convex clipping and spatial search for the transfer.
 
 pub mod cell;
 pub mod element;
 pub mod expr;
 pub mod fe;
 pub mod generate;
+pub mod geometry;
 pub mod io;
 pub mod mesh;
 pub mod quadrature;

@@ -1,0 +1,1 @@
+//! TFSI coordinator: fixed-point coupling, L2 transfer, launch, MCAP log and replay
