@@ -65,12 +65,33 @@ pub fn assemble_parallel<F>(n_items: usize, nrows: usize, ncols: usize, local: F
 where
     F: Fn(usize, &mut Vec<Triplet<usize, usize, f64>>) + Sync,
 {
+    assemble_parallel_with(n_items, nrows, ncols, || (), |_, i, out| local(i, out))
+}
+
+/// Like [`assemble_parallel`], with per-thread scratch state made by `init`
+/// (finite-element values, local matrices) so the hot loop does not allocate.
+pub fn assemble_parallel_with<S, I, F>(
+    n_items: usize,
+    nrows: usize,
+    ncols: usize,
+    init: I,
+    local: F,
+) -> Triplets
+where
+    S: Send,
+    I: Fn() -> S + Sync,
+    F: Fn(&mut S, usize, &mut Vec<Triplet<usize, usize, f64>>) + Sync,
+{
     let chunks: Vec<Vec<Triplet<usize, usize, f64>>> = (0..n_items)
         .into_par_iter()
-        .fold(Vec::new, |mut acc, i| {
-            local(i, &mut acc);
-            acc
-        })
+        .fold(
+            || (init(), Vec::new()),
+            |(mut state, mut acc), i| {
+                local(&mut state, i, &mut acc);
+                (state, acc)
+            },
+        )
+        .map(|(_, acc)| acc)
         .collect();
     let mut t = Triplets::new(nrows, ncols);
     t.entries.reserve(chunks.iter().map(Vec::len).sum());
