@@ -1,1 +1,7 @@
 //! Mesh input and output: Gmsh MSH 4.1 in, VTU/PVD out.
+
+pub mod pvd;
+pub mod vtu;
+
+pub use pvd::PvdWriter;
+pub use vtu::{write_vtu, Field, Location};
