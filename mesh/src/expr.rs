@@ -30,7 +30,7 @@ enum ExprKind {
     Constant(f64),
     /// The compiled expression and, for each of its variables in exmex's
     /// (alphabetical) order, the slot in (x, y, z, t).
-    Compiled(Compiled, Vec<usize>),
+    Compiled(Box<Compiled>, Vec<usize>),
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -73,7 +73,7 @@ impl Expr {
             })?;
             ExprKind::Constant(value)
         } else {
-            ExprKind::Compiled(flat, slots)
+            ExprKind::Compiled(Box::new(flat), slots)
         };
         Ok(Expr {
             source: text.to_string(),

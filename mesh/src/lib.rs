@@ -21,6 +21,7 @@ pub mod io;
 pub mod mesh;
 pub mod quadrature;
 pub mod sparse;
+pub mod spec;
 
 pub use cell::CellKind;
 pub use expr::Expr;

@@ -275,61 +275,9 @@ impl Mesh {
             boundary_names: self.boundary_names.clone(),
             region_names: self.region_names.clone(),
         };
-        let mut midpoint: HashMap<(usize, usize), usize> = HashMap::new();
-        let mut edge_node = |a: usize, b: usize, pts: &mut Vec<[f64; 3]>| -> usize {
-            let key = (a.min(b), a.max(b));
-            *midpoint.entry(key).or_insert_with(|| {
-                let (pa, pb) = (pts[a], pts[b]);
-                pts.push([
-                    0.5 * (pa[0] + pb[0]),
-                    0.5 * (pa[1] + pb[1]),
-                    0.5 * (pa[2] + pb[2]),
-                ]);
-                pts.len() - 1
-            })
-        };
-        let upgrade = |blocks: &[CellBlock],
-                       pts: &mut Vec<[f64; 3]>,
-                       edge_node: &mut dyn FnMut(usize, usize, &mut Vec<[f64; 3]>) -> usize|
-         -> Result<Vec<CellBlock>, MeshError> {
-            let mut res = Vec::new();
-            for b in blocks {
-                if b.kind.degree() == 2 || b.kind == CellKind::Point1 {
-                    res.push(b.clone());
-                    continue;
-                }
-                let qk = b.kind.quadratic().ok_or_else(|| {
-                    MeshError::Invalid(format!(
-                        "no second-order element for {} cells",
-                        b.kind.name()
-                    ))
-                })?;
-                let mut nb = CellBlock::new(qk);
-                let mut q = Vec::with_capacity(qk.n_nodes());
-                for (nodes, tag) in b.iter() {
-                    q.clear();
-                    q.extend_from_slice(nodes);
-                    for e in b.kind.edges() {
-                        q.push(edge_node(nodes[e[0]], nodes[e[1]], pts));
-                    }
-                    if qk == CellKind::Quad9 {
-                        let mut c = [0.0; 3];
-                        for &n in nodes {
-                            for d in 0..3 {
-                                c[d] += 0.25 * pts[n][d];
-                            }
-                        }
-                        pts.push(c);
-                        q.push(pts.len() - 1);
-                    }
-                    nb.push(&q, tag);
-                }
-                res.push(nb);
-            }
-            Ok(res)
-        };
-        out.cells = upgrade(&self.cells, &mut out.points, &mut edge_node)?;
-        out.facets = upgrade(&self.facets, &mut out.points, &mut edge_node)?;
+        let mut midpoints = HashMap::new();
+        out.cells = upgrade_blocks(&self.cells, &mut out.points, &mut midpoints)?;
+        out.facets = upgrade_blocks(&self.facets, &mut out.points, &mut midpoints)?;
         Ok(out)
     }
 
@@ -345,6 +293,55 @@ impl Mesh {
         }
         (lo, hi)
     }
+}
+
+/// Second-order versions of cell blocks; `midpoints` maps a sorted vertex
+/// pair to its edge node so neighbours (and facets) share it.
+fn upgrade_blocks(
+    blocks: &[CellBlock],
+    pts: &mut Vec<[f64; 3]>,
+    midpoints: &mut HashMap<(usize, usize), usize>,
+) -> Result<Vec<CellBlock>, MeshError> {
+    let mut edge_node = |a: usize, b: usize, pts: &mut Vec<[f64; 3]>| -> usize {
+        *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
+            let (pa, pb) = (pts[a], pts[b]);
+            pts.push([
+                0.5 * (pa[0] + pb[0]),
+                0.5 * (pa[1] + pb[1]),
+                0.5 * (pa[2] + pb[2]),
+            ]);
+            pts.len() - 1
+        })
+    };
+    let mut res = Vec::new();
+    for b in blocks {
+        if b.kind.degree() == 2 || b.kind == CellKind::Point1 {
+            res.push(b.clone());
+            continue;
+        }
+        let qk = b.kind.quadratic().ok_or_else(|| {
+            MeshError::Invalid(format!(
+                "no second-order element for {} cells",
+                b.kind.name()
+            ))
+        })?;
+        let mut nb = CellBlock::new(qk);
+        let mut q = Vec::with_capacity(qk.n_nodes());
+        for (nodes, tag) in b.iter() {
+            q.clear();
+            q.extend_from_slice(nodes);
+            for e in b.kind.edges() {
+                q.push(edge_node(nodes[e[0]], nodes[e[1]], pts));
+            }
+            if qk == CellKind::Quad9 {
+                pts.push(centroid(pts, nodes));
+                q.push(pts.len() - 1);
+            }
+            nb.push(&q, tag);
+        }
+        res.push(nb);
+    }
+    Ok(res)
 }
 
 /// All nodes of facet `fi` of a cell, in facet-kind order (vertices, then

@@ -4,7 +4,8 @@
 
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Llt, Lu};
-use faer::sparse::{SparseColMat, SparseRowMat, Triplet};
+pub use faer::sparse::Triplet;
+use faer::sparse::{SparseColMat, SparseRowMat};
 use faer::{MatMut, Side};
 use rayon::prelude::*;
 
@@ -44,6 +45,29 @@ impl Triplets {
                 if v != 0.0 {
                     self.push(r, c, v);
                 }
+            }
+        }
+    }
+
+    /// Add `scale * A` (or its transpose) with its (0, 0) entry placed at
+    /// (`row_offset`, `col_offset`): builds block systems from assembled parts.
+    pub fn add_matrix(
+        &mut self,
+        a: &Csr,
+        row_offset: usize,
+        col_offset: usize,
+        scale: f64,
+        transpose: bool,
+    ) {
+        if scale == 0.0 {
+            return;
+        }
+        let a = a.as_ref();
+        let (ptr, idx, val) = (a.symbolic().row_ptr(), a.symbolic().col_idx(), a.val());
+        for r in 0..a.nrows() {
+            for k in ptr[r]..ptr[r + 1] {
+                let (i, j) = if transpose { (idx[k], r) } else { (r, idx[k]) };
+                self.push(row_offset + i, col_offset + j, scale * val[k]);
             }
         }
     }
@@ -196,20 +220,20 @@ impl DofPartition {
 /// A factorised matrix: Cholesky for symmetric positive definite systems,
 /// LU with partial pivoting otherwise.
 pub enum Factorization {
-    Cholesky(Llt<usize, f64>),
-    Lu(Lu<usize, f64>),
+    Cholesky(Box<Llt<usize, f64>>),
+    Lu(Box<Lu<usize, f64>>),
 }
 
 impl Factorization {
     pub fn cholesky(a: &Csc) -> Result<Self, MeshError> {
         a.sp_cholesky(Side::Lower)
-            .map(Factorization::Cholesky)
+            .map(|f| Factorization::Cholesky(Box::new(f)))
             .map_err(|e| MeshError::Solve(format!("Cholesky factorisation failed: {e:?}")))
     }
 
     pub fn lu(a: &Csc) -> Result<Self, MeshError> {
         a.sp_lu()
-            .map(Factorization::Lu)
+            .map(|f| Factorization::Lu(Box::new(f)))
             .map_err(|e| MeshError::Solve(format!("LU factorisation failed: {e:?}")))
     }
 

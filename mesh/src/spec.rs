@@ -1,0 +1,78 @@
+//! Mesh specifications in configs: a Gmsh file or a structured generator.
+//!
+//! ```toml
+//! [mesh]
+//! generator = "rectangle"                  # or "box"
+//! lower = [0.0, 0.0]
+//! upper = [0.1, 0.05]
+//! cells = [40, 20]
+//! shape = "quad"                           # triangle | quad | tetrahedron | hexahedron
+//! ```
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::generate::{self, Shape};
+use crate::{Mesh, MeshError};
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum MeshSpec {
+    Generated {
+        generator: Generator,
+        lower: Vec<f64>,
+        upper: Vec<f64>,
+        cells: Vec<usize>,
+        shape: Shape,
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Generator {
+    Rectangle,
+    Box,
+}
+
+impl MeshSpec {
+    /// Build or read the mesh; relative file paths are taken from `base_dir`.
+    pub fn load(&self, _base_dir: &Path) -> Result<Mesh, MeshError> {
+        let mesh = match self {
+            MeshSpec::Generated {
+                generator,
+                lower,
+                upper,
+                cells,
+                shape,
+            } => {
+                let n = match generator {
+                    Generator::Rectangle => 2,
+                    Generator::Box => 3,
+                };
+                if lower.len() != n || upper.len() != n || cells.len() != n {
+                    return Err(MeshError::Invalid(format!(
+                        "mesh generator `{generator:?}` needs `lower`, `upper` and `cells` with {n} entries each"
+                    )));
+                }
+                match generator {
+                    Generator::Rectangle => generate::rectangle(
+                        [lower[0], lower[1]],
+                        [upper[0], upper[1]],
+                        cells[0],
+                        cells[1],
+                        *shape,
+                    )?,
+                    Generator::Box => generate::cuboid(
+                        [lower[0], lower[1], lower[2]],
+                        [upper[0], upper[1], upper[2]],
+                        [cells[0], cells[1], cells[2]],
+                        *shape,
+                    )?,
+                }
+            }
+        };
+        mesh.validate()?;
+        Ok(mesh)
+    }
+}

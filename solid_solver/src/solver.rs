@@ -1,0 +1,568 @@
+//! The time stepper: a monolithic thermo-elastic step, factorised once and
+//! reused, with the committed state at t_n as the checkpoint.
+//!
+//! One step solves displacement and temperature at t_{n+1} together (the
+//! thermal stress and the thermo-elastic heating couple them both ways):
+//!
+//! ```text
+//! [ c_m M + K        G        ] [d]   [ F + G T0 + M (c_m (d_n + dt v_n) + (1/(2 beta) - 1) a_n) ]
+//! [ -T0 c_v G^T   M_T/dt + K_T ] [T] = [ Q + M_T T_n / dt + T0 G^T (w_n - c_v d_n)               ]
+//! ```
+//!
+//! with c_m = 1/(beta dt^2) and the Newmark velocity
+//! v_{n+1} = c_v (d - d_n) + w_n, c_v = gamma/(beta dt),
+//! w_n = (1 - gamma/beta) v_n + dt (1 - gamma/(2 beta)) a_n.
+//! The matrix is not symmetric, so it is factorised by sparse LU; the heat
+//! rows are scaled to the size of the momentum rows first so that pivoting
+//! sees comparable magnitudes. The matrix depends only on dt: repeating a
+//! step with new loads costs two triangular solves.
+
+use tfsi_mesh::sparse::{csr_mul, csr_mul_transpose, ConstrainedSystem, DofPartition, Triplets};
+use tfsi_mesh::{CellKind, Expr, Mesh};
+
+use crate::config::{Analysis, SolidConfig};
+use crate::model::{body_force_vector, boundary_vector, Coefficients, Operators};
+use crate::SolidError;
+
+/// Loads from outside the solid's own config: the fluid's reaction force
+/// (N, per displacement dof) and heat rate (W, per node).
+#[derive(Debug, Clone, Default)]
+pub struct ExternalLoads {
+    pub force: Vec<f64>,
+    pub heat: Vec<f64>,
+}
+
+/// The solution at one time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    pub step: usize,
+    /// s
+    pub time: f64,
+    /// m, interleaved per node
+    pub displacement: Vec<f64>,
+    /// m/s
+    pub velocity: Vec<f64>,
+    /// m/s^2
+    pub acceleration: Vec<f64>,
+    /// K
+    pub temperature: Vec<f64>,
+}
+
+/// Resolved boundary data: facets and the expressions on them.
+struct BoundaryLoad {
+    facets: Vec<(CellKind, Vec<usize>)>,
+    values: Vec<Expr>,
+}
+
+pub struct SolidSolver {
+    mesh: Mesh,
+    config: SolidConfig,
+    coefficients: Coefficients,
+    operators: Operators,
+    /// Prescribed dofs and, in `partition.fixed` order, (node, expression).
+    partition: DofPartition,
+    prescribed: Vec<(usize, Expr)>,
+    tractions: Vec<BoundaryLoad>,
+    heat_fluxes: Vec<BoundaryLoad>,
+    /// The factorised step matrix and the dt it was built for.
+    system: Option<(f64, ConstrainedSystem)>,
+    /// How many times the step matrix was factorised (reuse is the point).
+    factorizations: usize,
+    heat_row_scale: f64,
+    committed: State,
+    trial: Option<State>,
+}
+
+impl SolidSolver {
+    pub fn new(config: SolidConfig, mesh: Mesh) -> Result<Self, SolidError> {
+        config.validate()?;
+        let dim = mesh.dim;
+        let n = mesh.n_points();
+        let check_len = |key: &str, len: usize| -> Result<(), SolidError> {
+            if len != 0 && len != dim {
+                return Err(SolidError::Config(format!(
+                    "`{key}` needs {dim} components for a {dim}D mesh, got {len}"
+                )));
+            }
+            Ok(())
+        };
+        check_len(
+            "body_force.value",
+            config.body_force.as_ref().map_or(0, |b| b.value.len()),
+        )?;
+        check_len("initial.displacement", config.initial.displacement.len())?;
+        check_len("initial.velocity", config.initial.velocity.len())?;
+
+        let coefficients = effective_coefficients(&config)?;
+
+        // Dirichlet data; a dof named twice takes the later value.
+        let mut fixed: Vec<(usize, usize, Expr)> = Vec::new();
+        for (k, bc) in config.dirichlet.iter().enumerate() {
+            let nodes = mesh
+                .boundary_nodes(&bc.boundary)
+                .map_err(|e| SolidError::Config(format!("`dirichlet[{k}].boundary`: {e}")))?;
+            let comps = [(0, &bc.x), (1, &bc.y), (2, &bc.z)];
+            for (a, value) in comps {
+                if let Some(e) = value {
+                    if a >= dim {
+                        return Err(SolidError::Config(format!(
+                            "`dirichlet[{k}].z` given for a 2D mesh"
+                        )));
+                    }
+                    fixed.extend(nodes.iter().map(|&p| (p * dim + a, p, e.clone())));
+                }
+            }
+            if let Some(e) = &bc.temperature {
+                fixed.extend(nodes.iter().map(|&p| (dim * n + p, p, e.clone())));
+            }
+        }
+        let partition = DofPartition::new(
+            (dim + 1) * n,
+            &fixed.iter().map(|f| f.0).collect::<Vec<_>>(),
+        );
+        let mut prescribed: Vec<Option<(usize, Expr)>> = vec![None; partition.fixed.len()];
+        for (dof, node, e) in fixed {
+            let pos = partition.fixed_position(dof).expect("fixed dof");
+            prescribed[pos] = Some((node, e));
+        }
+        let prescribed = prescribed.into_iter().map(|p| p.expect("set")).collect();
+
+        let resolve = |what: &str, k: usize, name: &str, values: Vec<Expr>| {
+            let facets = mesh
+                .boundary_facets(name)
+                .map_err(|e| SolidError::Config(format!("`{what}[{k}].boundary`: {e}")))?
+                .into_iter()
+                .map(|(kind, nodes)| (kind, nodes.to_vec()))
+                .collect();
+            Ok::<_, SolidError>(BoundaryLoad { facets, values })
+        };
+        let mut tractions = Vec::new();
+        for (k, t) in config.traction.iter().enumerate() {
+            if t.value.len() != dim {
+                return Err(SolidError::Config(format!(
+                    "`traction[{k}].value` needs {dim} components, got {}",
+                    t.value.len()
+                )));
+            }
+            tractions.push(resolve("traction", k, &t.boundary, t.value.clone())?);
+        }
+        let mut heat_fluxes = Vec::new();
+        for (k, q) in config.heat_flux.iter().enumerate() {
+            heat_fluxes.push(resolve("heat_flux", k, &q.boundary, vec![q.value.clone()])?);
+        }
+
+        let operators = Operators::assemble(&mesh, &coefficients);
+        let committed = initial_state(&config, &mesh);
+        let mut solver = SolidSolver {
+            mesh,
+            config,
+            coefficients,
+            operators,
+            partition,
+            prescribed,
+            tractions,
+            heat_fluxes,
+            system: None,
+            factorizations: 0,
+            heat_row_scale: 1.0,
+            committed,
+            trial: None,
+        };
+        if solver.config.time.analysis == Analysis::Transient {
+            solver.committed.acceleration = solver.initial_acceleration()?;
+        }
+        Ok(solver)
+    }
+
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+
+    pub fn config(&self) -> &SolidConfig {
+        &self.config
+    }
+
+    pub fn coefficients(&self) -> &Coefficients {
+        &self.coefficients
+    }
+
+    pub fn operators(&self) -> &Operators {
+        &self.operators
+    }
+
+    /// Number of factorisations of the step matrix so far.
+    pub fn factorizations(&self) -> usize {
+        self.factorizations
+    }
+
+    /// The committed state at t_n (the checkpoint).
+    pub fn state(&self) -> &State {
+        &self.committed
+    }
+
+    /// The last solved, not yet committed, state at t_{n+1}.
+    pub fn trial(&self) -> Option<&State> {
+        self.trial.as_ref()
+    }
+
+    /// Save the committed state (for callers that keep their own checkpoints).
+    pub fn checkpoint(&self) -> State {
+        self.committed.clone()
+    }
+
+    /// Go back to a saved state; any trial solution is dropped.
+    pub fn restore(&mut self, state: State) {
+        self.committed = state;
+        self.trial = None;
+    }
+
+    /// Accept the trial solution: t_{n+1} becomes the new t_n.
+    pub fn commit(&mut self) -> Result<(), SolidError> {
+        match self.trial.take() {
+            Some(s) => {
+                self.committed = s;
+                Ok(())
+            }
+            None => Err(SolidError::Protocol(
+                "commit requested but no step has been solved since the last commit".into(),
+            )),
+        }
+    }
+
+    /// Solve t_n -> t_n + dt from the committed state with the given
+    /// external loads (empty vectors mean none). May be called again for
+    /// the same step with new loads; only the trial state changes.
+    pub fn solve_step(&mut self, dt: f64, loads: &ExternalLoads) -> Result<&State, SolidError> {
+        let dim = self.mesh.dim;
+        let n = self.mesh.n_points();
+        let nd = dim * n;
+        if !loads.force.is_empty() && loads.force.len() != nd {
+            return Err(SolidError::Protocol(format!(
+                "external force has {} entries, expected {nd} ({dim} per node)",
+                loads.force.len()
+            )));
+        }
+        if !loads.heat.is_empty() && loads.heat.len() != n {
+            return Err(SolidError::Protocol(format!(
+                "external heat rate has {} entries, expected {n} (one per node)",
+                loads.heat.len()
+            )));
+        }
+        self.ensure_system(dt)?;
+        let time = &self.config.time;
+        let (beta_n, gamma_n) = (time.newmark_beta, time.newmark_gamma);
+        let analysis = time.analysis;
+        let s = &self.committed;
+        let t = s.time + dt;
+        let t0 = self.coefficients.reference_temperature;
+        let ops = &self.operators;
+
+        // Momentum right-hand side.
+        let mut rhs = vec![0.0; nd + n];
+        let (f, q) = rhs.split_at_mut(nd);
+        if !loads.force.is_empty() {
+            f.copy_from_slice(&loads.force);
+        }
+        if let Some(b) = &self.config.body_force {
+            body_force_vector(
+                &self.mesh,
+                self.coefficients.inertial_density,
+                &b.value,
+                t,
+                f,
+            );
+        }
+        for tr in &self.tractions {
+            let facets: Vec<(CellKind, &[usize])> =
+                tr.facets.iter().map(|(k, v)| (*k, v.as_slice())).collect();
+            boundary_vector(&self.mesh, &facets, &tr.values, t, dim, 0, f);
+        }
+        let mut tmp_d = vec![0.0; nd];
+        let t0_vec = vec![t0; n];
+        csr_mul(&ops.thermal_stress, &t0_vec, &mut tmp_d);
+        add(f, &tmp_d, 1.0);
+        let c_m = 1.0 / (beta_n * dt * dt);
+        let (c_v, w_n): (f64, Vec<f64>) = match analysis {
+            Analysis::Transient => {
+                let mut pred = vec![0.0; nd];
+                for i in 0..nd {
+                    pred[i] = c_m * (s.displacement[i] + dt * s.velocity[i])
+                        + (0.5 / beta_n - 1.0) * s.acceleration[i];
+                }
+                csr_mul(&ops.mass, &pred, &mut tmp_d);
+                add(f, &tmp_d, 1.0);
+                let w = (0..nd)
+                    .map(|i| {
+                        (1.0 - gamma_n / beta_n) * s.velocity[i]
+                            + dt * (1.0 - gamma_n / (2.0 * beta_n)) * s.acceleration[i]
+                    })
+                    .collect();
+                (gamma_n / (beta_n * dt), w)
+            }
+            Analysis::QuasiStatic => (1.0 / dt, vec![0.0; nd]),
+            Analysis::Steady => (0.0, vec![0.0; nd]),
+        };
+
+        // Heat right-hand side.
+        if !loads.heat.is_empty() {
+            q.copy_from_slice(&loads.heat);
+        }
+        for hf in &self.heat_fluxes {
+            let facets: Vec<(CellKind, &[usize])> =
+                hf.facets.iter().map(|(k, v)| (*k, v.as_slice())).collect();
+            boundary_vector(&self.mesh, &facets, &hf.values, t, 1, 0, q);
+        }
+        let mut tmp_t = vec![0.0; n];
+        if analysis != Analysis::Steady {
+            csr_mul(&ops.heat_capacity, &s.temperature, &mut tmp_t);
+            add(q, &tmp_t, 1.0 / dt);
+            let rate: Vec<f64> = (0..nd).map(|i| w_n[i] - c_v * s.displacement[i]).collect();
+            csr_mul_transpose(&ops.thermal_stress, &rate, &mut tmp_t);
+            add(q, &tmp_t, t0);
+        }
+        for v in q.iter_mut() {
+            *v *= self.heat_row_scale;
+        }
+
+        let g: Vec<f64> = self
+            .prescribed
+            .iter()
+            .map(|(node, e)| e.eval(self.mesh.points[*node], t))
+            .collect();
+        let (_, system) = self.system.as_ref().expect("ensured above");
+        let x = system.solve(&rhs, &g);
+        if let Some(bad) = x.iter().position(|v| !v.is_finite()) {
+            let field = if bad < nd {
+                "displacement"
+            } else {
+                "temperature"
+            };
+            return Err(SolidError::Diverged {
+                step: s.step + 1,
+                time: t,
+                field,
+                hint: "the system may be singular: check that the Dirichlet conditions remove \
+                       rigid-body motions and, in a steady analysis, fix the temperature somewhere",
+            });
+        }
+        let (d, temperature) = (x[..nd].to_vec(), x[nd..].to_vec());
+        let (velocity, acceleration) = match analysis {
+            Analysis::Transient => {
+                let mut a = vec![0.0; nd];
+                let mut v = vec![0.0; nd];
+                for i in 0..nd {
+                    a[i] = c_m * (d[i] - s.displacement[i] - dt * s.velocity[i])
+                        - (0.5 / beta_n - 1.0) * s.acceleration[i];
+                    v[i] =
+                        s.velocity[i] + dt * ((1.0 - gamma_n) * s.acceleration[i] + gamma_n * a[i]);
+                }
+                (v, a)
+            }
+            _ => {
+                let v: Vec<f64> = (0..nd).map(|i| (d[i] - s.displacement[i]) / dt).collect();
+                let a = (0..nd).map(|i| (v[i] - s.velocity[i]) / dt).collect();
+                (v, a)
+            }
+        };
+        self.trial = Some(State {
+            step: s.step + 1,
+            time: t,
+            displacement: d,
+            velocity,
+            acceleration,
+            temperature,
+        });
+        Ok(self.trial.as_ref().expect("just set"))
+    }
+
+    /// Factorise the step matrix for `dt` unless it already is.
+    fn ensure_system(&mut self, dt: f64) -> Result<(), SolidError> {
+        if let Some((built, _)) = &self.system {
+            if *built == dt {
+                return Ok(());
+            }
+        }
+        let dim = self.mesh.dim;
+        let n = self.mesh.n_points();
+        let nd = dim * n;
+        let time = &self.config.time;
+        let t0 = self.coefficients.reference_temperature;
+        let ops = &self.operators;
+        let (c_m, c_v, c_t) = match time.analysis {
+            Analysis::Transient => (
+                1.0 / (time.newmark_beta * dt * dt),
+                time.newmark_gamma / (time.newmark_beta * dt),
+                1.0 / dt,
+            ),
+            Analysis::QuasiStatic => (0.0, 1.0 / dt, 1.0 / dt),
+            Analysis::Steady => (0.0, 0.0, 0.0),
+        };
+        // Balance the heat rows against the momentum rows (see module docs).
+        let diag_max = |a: &tfsi_mesh::sparse::Csr, s: f64| {
+            let a = a.as_ref();
+            let (ptr, idx, val) = (a.symbolic().row_ptr(), a.symbolic().col_idx(), a.val());
+            let mut m: f64 = 0.0;
+            for r in 0..a.nrows() {
+                for k in ptr[r]..ptr[r + 1] {
+                    if idx[k] == r {
+                        m = m.max((s * val[k]).abs());
+                    }
+                }
+            }
+            m
+        };
+        let momentum = diag_max(&ops.stiffness, 1.0).max(diag_max(&ops.mass, c_m));
+        let heat = diag_max(&ops.conduction, 1.0).max(diag_max(&ops.heat_capacity, c_t));
+        self.heat_row_scale = if heat > 0.0 { momentum / heat } else { 1.0 };
+        let s = self.heat_row_scale;
+
+        let mut a = Triplets::new(nd + n, nd + n);
+        a.add_matrix(&ops.mass, 0, 0, c_m, false);
+        a.add_matrix(&ops.stiffness, 0, 0, 1.0, false);
+        a.add_matrix(&ops.thermal_stress, 0, nd, 1.0, false);
+        a.add_matrix(&ops.thermal_stress, nd, 0, -t0 * c_v * s, true);
+        a.add_matrix(&ops.heat_capacity, nd, nd, c_t * s, false);
+        a.add_matrix(&ops.conduction, nd, nd, s, false);
+        let system = ConstrainedSystem::new(&a.to_csr(), self.partition.clone(), false)
+            .map_err(|e| SolidError::Solve(e.to_string()))?;
+        self.system = Some((dt, system));
+        self.factorizations += 1;
+        Ok(())
+    }
+
+    /// M a0 = F(0) - K d0 - G (T0 - T_ref) on the free displacement dofs.
+    fn initial_acceleration(&self) -> Result<Vec<f64>, SolidError> {
+        let dim = self.mesh.dim;
+        let n = self.mesh.n_points();
+        let nd = dim * n;
+        let s = &self.committed;
+        let ops = &self.operators;
+        let mut r = vec![0.0; nd];
+        if let Some(b) = &self.config.body_force {
+            body_force_vector(
+                &self.mesh,
+                self.coefficients.inertial_density,
+                &b.value,
+                s.time,
+                &mut r,
+            );
+        }
+        for tr in &self.tractions {
+            let facets: Vec<(CellKind, &[usize])> =
+                tr.facets.iter().map(|(k, v)| (*k, v.as_slice())).collect();
+            boundary_vector(&self.mesh, &facets, &tr.values, s.time, dim, 0, &mut r);
+        }
+        let mut tmp = vec![0.0; nd];
+        csr_mul(&ops.stiffness, &s.displacement, &mut tmp);
+        add(&mut r, &tmp, -1.0);
+        let dt_field: Vec<f64> = s
+            .temperature
+            .iter()
+            .map(|t| t - self.coefficients.reference_temperature)
+            .collect();
+        csr_mul(&ops.thermal_stress, &dt_field, &mut tmp);
+        add(&mut r, &tmp, -1.0);
+        let fixed: Vec<usize> = self
+            .partition
+            .fixed
+            .iter()
+            .copied()
+            .filter(|&d| d < nd)
+            .collect();
+        let partition = DofPartition::new(nd, &fixed);
+        let g = vec![0.0; partition.fixed.len()];
+        let system = ConstrainedSystem::new(&ops.mass, partition, true)
+            .map_err(|e| SolidError::Solve(format!("initial acceleration: {e}")))?;
+        Ok(system.solve(&r, &g))
+    }
+
+    /// Kinetic energy 1/2 v^T M v of a state (J per unit thickness in 2D).
+    pub fn kinetic_energy(&self, s: &State) -> f64 {
+        0.5 * quadratic_form(&self.operators.mass, &s.velocity)
+    }
+
+    /// Strain energy 1/2 d^T K d of a state.
+    pub fn strain_energy(&self, s: &State) -> f64 {
+        0.5 * quadratic_form(&self.operators.stiffness, &s.displacement)
+    }
+}
+
+fn quadratic_form(a: &tfsi_mesh::sparse::Csr, x: &[f64]) -> f64 {
+    let mut y = vec![0.0; x.len()];
+    csr_mul(a, x, &mut y);
+    x.iter().zip(&y).map(|(a, b)| a * b).sum()
+}
+
+fn add(y: &mut [f64], x: &[f64], s: f64) {
+    for (a, b) in y.iter_mut().zip(x) {
+        *a += s * b;
+    }
+}
+
+/// Material coefficients with the optional fictitious-domain subtraction.
+fn effective_coefficients(config: &SolidConfig) -> Result<Coefficients, SolidError> {
+    let m = &config.material;
+    let mut k = Coefficients::from_material(m);
+    if let Some(o) = &config.overlap {
+        if o.subtract_inertia {
+            k.inertial_density = m.density - o.fluid_density;
+        }
+        if o.subtract_heat_capacity {
+            k.heat_capacity = m.density * m.specific_heat - o.fluid_density * o.fluid_specific_heat;
+        }
+        if o.subtract_conduction {
+            k.conductivity = m.thermal_conductivity - o.fluid_conductivity;
+        }
+        let dynamic = config.time.analysis == Analysis::Transient;
+        let transient = config.time.analysis != Analysis::Steady;
+        if (dynamic && k.inertial_density <= 0.0)
+            || (transient && k.heat_capacity <= 0.0)
+            || k.conductivity < 0.0
+        {
+            return Err(SolidError::Config(format!(
+                "`overlap`: the correction leaves a non-positive solid coefficient \
+                 (rho = {:.4e} kg/m^3, rho c = {:.4e} J/(m^3 K), k = {:.4e} W/(m K)); the solid \
+                 must exceed the fluid in each subtracted property, or switch that subtraction off",
+                k.inertial_density, k.heat_capacity, k.conductivity
+            )));
+        }
+    }
+    Ok(k)
+}
+
+/// d0, v0, T0 from the initial conditions (a0 is computed by the solver).
+fn initial_state(config: &SolidConfig, mesh: &Mesh) -> State {
+    let dim = mesh.dim;
+    let n = mesh.n_points();
+    let field = |exprs: &[Expr]| -> Vec<f64> {
+        let mut v = vec![0.0; dim * n];
+        if !exprs.is_empty() {
+            for (p, x) in mesh.points.iter().enumerate() {
+                for a in 0..dim {
+                    v[p * dim + a] = exprs[a].eval(*x, 0.0);
+                }
+            }
+        }
+        v
+    };
+    let t_ref = config.material.reference_temperature;
+    let temperature = mesh
+        .points
+        .iter()
+        .map(|x| {
+            config
+                .initial
+                .temperature
+                .as_ref()
+                .map_or(t_ref, |e| e.eval(*x, 0.0))
+        })
+        .collect();
+    State {
+        step: 0,
+        time: 0.0,
+        displacement: field(&config.initial.displacement),
+        velocity: field(&config.initial.velocity),
+        acceleration: vec![0.0; dim * n],
+        temperature,
+    }
+}
