@@ -1,1 +1,2 @@
 //! TFSI coordinator: fixed-point coupling, L2 transfer, launch, MCAP log and replay
+pub mod transfer;
