@@ -1,1 +1,35 @@
-//! Built-in incompressible Navier-Stokes and energy solver with fictitious-domain penalty: library and participant binary
+//! `tfsi-fluid`: the built-in incompressible thermal fluid of the
+//! co-simulation, on a fixed (Eulerian) quadrilateral grid that also covers
+//! the solid (fictitious domain).
+//!
+//! - Taylor-Hood Q2/Q1 for velocity/pressure, Q2 for temperature (the
+//!   velocity nodes), on `mesh.to_quadratic()` of a Quad4 grid;
+//! - implicit Euler, BDF2 or steady; Picard (Oseen) iterations;
+//! - energy with convection (SUPG), conduction and viscous dissipation;
+//! - penalty rho w_i/eps (u_i - u~_i) and rho c w_i/eps (T_i - T~_i),
+//!   lumped per node and implicit ([`PenaltyData`]);
+//! - checkpoint/restore so the coupling can repeat a step.
+//!
+//! ```no_run
+//! # use tfsi_fluid::{FluidSolver, FluidConfig, PenaltyData};
+//! # fn f(config: FluidConfig, mesh: tfsi_mesh::Mesh) -> Result<(), tfsi_fluid::FluidError> {
+//! let mut fluid = FluidSolver::new(config, &mesh)?;
+//! fluid.checkpoint();
+//! let report = fluid.advance(1e-3, &PenaltyData::none(fluid.n_nodes()))?;
+//! # Ok(()) }
+//! ```
+
+// The element kernels index small fixed arrays by node and component;
+// iterator chains would hide the index algebra the comments refer to.
+#![allow(clippy::needless_range_loop)]
+
+pub mod config;
+pub mod error;
+pub mod obstacle;
+pub mod solver;
+pub mod space;
+pub mod system;
+
+pub use config::FluidConfig;
+pub use error::FluidError;
+pub use solver::{FluidSolver, PenaltyData, Sample, StepReport};

@@ -1,0 +1,302 @@
+//! Configuration of the fluid solver (the `[fluid]` part a coupled run also
+//! uses) and of a standalone run (`tfsi-fluid run fluid.toml`).
+//!
+//! ```toml
+//! penalty_relaxation_time = 1e-6     # s, the penalty's epsilon
+//! [material]
+//! density = 1000.0                   # kg/m^3
+//! viscosity = 1e-3                   # Pa s (dynamic)
+//! specific_heat = 4200.0             # J/(kg K)
+//! conductivity = 0.6                 # W/(m K)
+//! [time]
+//! scheme = "bdf2"                    # "euler" | "bdf2" | "steady"
+//! [boundary.left]
+//! velocity = ["100 * 5 * (1e-3 - y) * y", 0]
+//! temperature = 550
+//! [boundary.right]
+//! outflow = true                     # do-nothing: (mu grad u - p I) n = 0
+//! [boundary.top]
+//! no_slip = true
+//! heat_flux = 0                      # W/m^2 into the fluid
+//! ```
+//!
+//! Boundaries the config does not mention are no-slip walls and insulated.
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+use tfsi_mesh::Expr;
+
+/// Fluid material properties (SI).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// kg/m^3
+    pub density: f64,
+    /// Dynamic viscosity, Pa s.
+    pub viscosity: f64,
+    /// J/(kg K)
+    pub specific_heat: f64,
+    /// W/(m K)
+    pub conductivity: f64,
+}
+
+/// Time discretisation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Scheme {
+    /// Implicit (backward) Euler, first order.
+    Euler,
+    /// Variable-step BDF2, second order (the first step is implicit Euler).
+    #[default]
+    Bdf2,
+    /// No time derivative: each `advance` solves the steady problem with
+    /// the boundary data at the new time.
+    Steady,
+}
+
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSettings {
+    #[serde(default)]
+    pub scheme: Scheme,
+}
+
+/// Nonlinear (Picard) iteration and safety limits.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverSettings {
+    /// Most Picard (Oseen) iterations per step.
+    pub max_nonlinear_iterations: usize,
+    /// Converged when the nonlinear residual is below this fraction of the
+    /// right-hand side's norm.
+    pub nonlinear_tolerance: f64,
+    /// A residual this many times larger than the first one means divergence.
+    pub divergence_factor: f64,
+    /// Streamline-upwind Petrov-Galerkin stabilisation of the energy
+    /// equation (needed at high Péclet numbers).
+    pub supg: bool,
+    /// Include sigma : grad u = 2 mu eps(u) : eps(u) as a heat source.
+    pub viscous_dissipation: bool,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings {
+            max_nonlinear_iterations: 50,
+            nonlinear_tolerance: 1e-9,
+            divergence_factor: 1e8,
+            supg: true,
+            viscous_dissipation: true,
+        }
+    }
+}
+
+/// Conditions on one boundary tag. At most one velocity condition and at
+/// most one thermal condition.
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct BoundaryCondition {
+    /// Prescribed velocity (expressions of x, y, z, t).
+    pub velocity: Option<[Expr; 2]>,
+    /// u = 0.
+    #[serde(default)]
+    pub no_slip: bool,
+    /// Do-nothing outflow, (mu grad u - p I) n = 0.
+    #[serde(default)]
+    pub outflow: bool,
+    /// Prescribed temperature, K.
+    pub temperature: Option<Expr>,
+    /// Heat flux into the fluid, W/m^2 (k dT/dn with n the outward normal).
+    pub heat_flux: Option<Expr>,
+}
+
+/// What a boundary does to the velocity, after validation.
+#[derive(Debug, Clone)]
+pub enum VelocityCondition {
+    Prescribed([Expr; 2]),
+    NoSlip,
+    Outflow,
+}
+
+/// What a boundary does to the temperature, after validation.
+#[derive(Debug, Clone)]
+pub enum ThermalCondition {
+    Temperature(Expr),
+    HeatFlux(Expr),
+    Insulated,
+}
+
+impl BoundaryCondition {
+    /// The velocity and thermal conditions, or a message saying what clashes.
+    pub fn resolve(&self) -> Result<(VelocityCondition, ThermalCondition), String> {
+        let n_vel =
+            self.velocity.is_some() as usize + self.no_slip as usize + self.outflow as usize;
+        if n_vel > 1 {
+            return Err(
+                "give at most one of `velocity`, `no_slip = true`, `outflow = true`".to_string(),
+            );
+        }
+        if self.temperature.is_some() && self.heat_flux.is_some() {
+            return Err("give at most one of `temperature` and `heat_flux`".to_string());
+        }
+        let v = match (&self.velocity, self.outflow) {
+            (Some(v), _) => VelocityCondition::Prescribed(v.clone()),
+            (None, true) => VelocityCondition::Outflow,
+            // no_slip = true, or nothing said: a wall.
+            (None, false) => VelocityCondition::NoSlip,
+        };
+        let t = match (&self.temperature, &self.heat_flux) {
+            (Some(t), _) => ThermalCondition::Temperature(t.clone()),
+            (None, Some(q)) => ThermalCondition::HeatFlux(q.clone()),
+            (None, None) => ThermalCondition::Insulated,
+        };
+        Ok((v, t))
+    }
+}
+
+/// Initial fields (expressions of x, y, z; t is the start time).
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct InitialConditions {
+    #[serde(default)]
+    pub velocity: [Expr; 2],
+    #[serde(default)]
+    pub temperature: Expr,
+}
+
+fn default_penalty_relaxation_time() -> f64 {
+    1e-6
+}
+
+/// Everything the fluid solver needs besides the mesh.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidConfig {
+    pub material: Material,
+    /// Gravity (m/s^2); body force rho g.
+    #[serde(default)]
+    pub gravity: [f64; 2],
+    /// Penalty relaxation time epsilon, s (the paper's 1e-6).
+    #[serde(default = "default_penalty_relaxation_time")]
+    pub penalty_relaxation_time: f64,
+    #[serde(default)]
+    pub time: TimeSettings,
+    #[serde(default)]
+    pub solver: SolverSettings,
+    #[serde(default)]
+    pub initial: InitialConditions,
+    /// Conditions per boundary name (or numeric tag written as text).
+    #[serde(default)]
+    pub boundary: BTreeMap<String, BoundaryCondition>,
+}
+
+impl FluidConfig {
+    /// Check the numbers a person may get wrong; the message names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        let m = &self.material;
+        for (key, v) in [
+            ("material.density", m.density),
+            ("material.viscosity", m.viscosity),
+            ("material.specific_heat", m.specific_heat),
+            ("material.conductivity", m.conductivity),
+            ("penalty_relaxation_time", self.penalty_relaxation_time),
+            (
+                "solver.nonlinear_tolerance",
+                self.solver.nonlinear_tolerance,
+            ),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("`{key}` must be a positive number, got {v}"));
+            }
+        }
+        if self.solver.max_nonlinear_iterations == 0 {
+            return Err("`solver.max_nonlinear_iterations` must be at least 1".to_string());
+        }
+        if !self.gravity.iter().all(|g| g.is_finite()) {
+            return Err(format!("`gravity` must be finite, got {:?}", self.gravity));
+        }
+        for (name, bc) in &self.boundary {
+            bc.resolve()
+                .map_err(|e| format!("`boundary.{name}`: {e}"))?;
+        }
+        Ok(())
+    }
+}
+
+/// The penalised rigid obstacle of a standalone run:
+/// `shape = "box"` with `lower`, `upper`, or `shape = "disk"` with `centre`, `radius`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleConfig {
+    pub shape: ShapeKind,
+    pub lower: Option<[f64; 2]>,
+    pub upper: Option<[f64; 2]>,
+    pub centre: Option<[f64; 2]>,
+    pub radius: Option<f64>,
+    /// Velocity of the obstacle (expressions of x, y, z, t).
+    #[serde(default)]
+    pub velocity: [Expr; 2],
+    /// Temperature of the obstacle; without it the obstacle exerts no
+    /// thermal penalty.
+    pub temperature: Option<Expr>,
+    /// Sub-cells per direction for integrating the indicator (default 8).
+    #[serde(default = "default_subdivisions")]
+    pub subdivisions: usize,
+}
+
+fn default_subdivisions() -> usize {
+    8
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShapeKind {
+    Box,
+    Disk,
+}
+
+impl ObstacleConfig {
+    /// The region, or a message naming the missing or extra key.
+    pub fn geometry(&self) -> Result<ObstacleShape, String> {
+        match self.shape {
+            ShapeKind::Box => {
+                if self.centre.is_some() || self.radius.is_some() {
+                    return Err(
+                        "a box obstacle takes `lower` and `upper`, not `centre`/`radius`".into(),
+                    );
+                }
+                let (Some(lower), Some(upper)) = (self.lower, self.upper) else {
+                    return Err("a box obstacle needs `lower` and `upper`".into());
+                };
+                if !(upper[0] > lower[0] && upper[1] > lower[1]) {
+                    return Err(format!(
+                        "obstacle `upper` {upper:?} must exceed `lower` {lower:?} in x and y"
+                    ));
+                }
+                Ok(ObstacleShape::Box { lower, upper })
+            }
+            ShapeKind::Disk => {
+                if self.lower.is_some() || self.upper.is_some() {
+                    return Err(
+                        "a disk obstacle takes `centre` and `radius`, not `lower`/`upper`".into(),
+                    );
+                }
+                let (Some(centre), Some(radius)) = (self.centre, self.radius) else {
+                    return Err("a disk obstacle needs `centre` and `radius`".into());
+                };
+                if !(radius.is_finite() && radius > 0.0) {
+                    return Err(format!("obstacle `radius` must be positive, got {radius}"));
+                }
+                Ok(ObstacleShape::Disk { centre, radius })
+            }
+        }
+    }
+}
+
+/// A penalised region of the plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ObstacleShape {
+    Box { lower: [f64; 2], upper: [f64; 2] },
+    Disk { centre: [f64; 2], radius: f64 },
+}

@@ -1,0 +1,1122 @@
+//! The fluid solver: incompressible Navier-Stokes (Taylor-Hood Q2/Q1,
+//! Picard/Oseen linearisation) followed by the energy equation (Q2, SUPG,
+//! viscous dissipation), both implicit in time (Euler, BDF2 or steady),
+//! with the fictitious-domain penalty in the implicit part.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use tfsi_mesh::io::{Field, PvdWriter};
+use tfsi_mesh::{Expr, Mesh};
+
+use crate::config::{FluidConfig, Scheme, ThermalCondition, VelocityCondition};
+use crate::space::{Space, NQ};
+use crate::system::{momentum_columns, scalar_columns, Blocks, ReducedSystem};
+use crate::FluidError;
+
+/// Penalty data per velocity/temperature node, nodal and lumped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PenaltyData {
+    /// Integral over the overlap of the node's basis function, m^2 in 2D,
+    /// >= 0; zero where there is no solid.
+    pub weight: Vec<f64>,
+    /// Target (solid) velocity at each node, interleaved [u0x, u0y, u1x, ...].
+    pub velocity: Vec<f64>,
+    /// Target (solid) temperature at each node.
+    pub temperature: Vec<f64>,
+    /// Whether the temperature is penalised too (a standalone obstacle
+    /// without a temperature leaves the energy equation alone).
+    pub thermal: bool,
+}
+
+impl PenaltyData {
+    pub fn new(weight: Vec<f64>, velocity: Vec<f64>, temperature: Vec<f64>) -> Self {
+        PenaltyData {
+            weight,
+            velocity,
+            temperature,
+            thermal: true,
+        }
+    }
+
+    /// No solid anywhere.
+    pub fn none(n_nodes: usize) -> Self {
+        PenaltyData {
+            weight: vec![0.0; n_nodes],
+            velocity: vec![0.0; 2 * n_nodes],
+            temperature: vec![0.0; n_nodes],
+            thermal: false,
+        }
+    }
+
+    fn check(&self, n: usize) -> Result<(), FluidError> {
+        for (field, got, expected, what) in [
+            ("weight", self.weight.len(), n, "one per velocity node"),
+            (
+                "velocity",
+                self.velocity.len(),
+                2 * n,
+                "two per velocity node, interleaved",
+            ),
+            (
+                "temperature",
+                self.temperature.len(),
+                n,
+                "one per temperature node",
+            ),
+        ] {
+            if got != expected {
+                return Err(FluidError::PenaltyLength {
+                    field,
+                    got,
+                    expected,
+                    what,
+                });
+            }
+        }
+        for (i, &w) in self.weight.iter().enumerate() {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(FluidError::PenaltyValue {
+                    field: "weight",
+                    node: i,
+                    value: w,
+                });
+            }
+        }
+        for (i, w) in self.weight.iter().enumerate() {
+            if *w > 0.0 {
+                for v in [self.velocity[2 * i], self.velocity[2 * i + 1]] {
+                    if !v.is_finite() {
+                        return Err(FluidError::PenaltyValue {
+                            field: "velocity",
+                            node: i,
+                            value: v,
+                        });
+                    }
+                }
+                if self.thermal && !self.temperature[i].is_finite() {
+                    return Err(FluidError::PenaltyValue {
+                        field: "temperature",
+                        node: i,
+                        value: self.temperature[i],
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What one `advance` did.
+#[derive(Debug, Clone, Default)]
+pub struct StepReport {
+    pub step: u64,
+    /// Time at the end of the step.
+    pub time: f64,
+    pub dt: f64,
+    pub picard_iterations: usize,
+    /// Final nonlinear residual relative to the right-hand side.
+    pub momentum_residual: f64,
+    pub assembly_seconds: f64,
+    pub factor_seconds: f64,
+    pub solve_seconds: f64,
+    pub energy_seconds: f64,
+    pub total_seconds: f64,
+}
+
+/// A sample of the solution at a point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub velocity: [f64; 2],
+    pub pressure: f64,
+    pub temperature: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct State {
+    step: u64,
+    time: f64,
+    /// Interleaved [u0x, u0y, ...].
+    velocity: Vec<f64>,
+    velocity_old: Vec<f64>,
+    pressure: Vec<f64>,
+    temperature: Vec<f64>,
+    temperature_old: Vec<f64>,
+    /// Size of the step that produced the current state (None at the start).
+    dt_old: Option<f64>,
+}
+
+/// Per-cell mass, stiffness and the two divergence blocks (4 x 9).
+type ConstantLocals = ([f64; 81], [f64; 81], [[f64; 36]; 2]);
+
+/// Source of a prescribed value.
+#[derive(Debug, Clone, Copy)]
+enum Fixed {
+    Zero,
+    /// Expression index, node.
+    Expr(usize, usize),
+}
+
+/// Built-in incompressible thermal fluid on a quadrilateral grid.
+pub struct FluidSolver {
+    config: FluidConfig,
+    space: Space,
+    mass: Vec<f64>,
+    stiffness: Vec<f64>,
+    div: [Vec<f64>; 2],
+    momentum: ReducedSystem,
+    energy: ReducedSystem,
+    exprs: Vec<Expr>,
+    velocity_fixed: Vec<Fixed>,
+    temperature_fixed: Vec<Fixed>,
+    /// Line3 boundary facets with a heat flux: (nodes, expression index).
+    heat_flux: Vec<([usize; 3], usize)>,
+    pin_pressure: bool,
+    domain_area: f64,
+    state: State,
+    saved: Option<State>,
+    penalty: PenaltyData,
+}
+
+impl FluidSolver {
+    /// Set up spaces, constant matrices, boundary data and the symbolic
+    /// factorisations for `mesh` (Quad4 or Quad9 cells).
+    pub fn new(config: FluidConfig, mesh: &Mesh) -> Result<Self, FluidError> {
+        config.validate().map_err(FluidError::Config)?;
+        mesh.validate()?;
+        let space = Space::new(mesh)?;
+        let n = space.n_nodes;
+        let np = space.n_pressure();
+
+        // Conditions per facet tag.
+        let mut by_tag: BTreeMap<i32, (String, VelocityCondition, ThermalCondition)> =
+            BTreeMap::new();
+        for (name, bc) in &config.boundary {
+            let tag = space
+                .mesh
+                .boundary_tag(name)
+                .map_err(|_| FluidError::UnknownBoundary {
+                    name: name.clone(),
+                    known: space.mesh.boundary_names.keys().cloned().collect(),
+                })?;
+            let (v, t) = bc
+                .resolve()
+                .map_err(|e| FluidError::Config(format!("`boundary.{name}`: {e}")))?;
+            by_tag.insert(tag, (name.clone(), v, t));
+        }
+        for (name, tag) in &space.mesh.boundary_names {
+            if !by_tag.contains_key(tag) {
+                tracing::info!(
+                    "fluid boundary `{name}` is not in the config: no-slip wall, insulated"
+                );
+            }
+        }
+
+        let mut exprs = Vec::new();
+        // Velocity: prescribed values first, then walls (walls win where they meet).
+        let mut vel: Vec<Option<Fixed>> = vec![None; 2 * n];
+        let mut temp: Vec<Option<Fixed>> = vec![None; n];
+        let mut heat_flux = Vec::new();
+        let mut has_outflow = false;
+        let facets: Vec<([usize; 3], i32)> = space
+            .mesh
+            .facets
+            .iter()
+            .flat_map(|b| b.iter())
+            .filter(|(nodes, _)| nodes.len() == 3)
+            .map(|(nodes, t)| ([nodes[0], nodes[1], nodes[2]], t))
+            .collect();
+        let mut expr_of: BTreeMap<(i32, usize), usize> = BTreeMap::new();
+        let mut intern = |tag: i32, slot: usize, e: &Expr, exprs: &mut Vec<Expr>| -> usize {
+            *expr_of.entry((tag, slot)).or_insert_with(|| {
+                exprs.push(e.clone());
+                exprs.len() - 1
+            })
+        };
+        for pass in 0..2 {
+            for &(nodes, tag) in &facets {
+                let cond = by_tag.get(&tag);
+                let vc = cond.map(|c| &c.1).unwrap_or(&VelocityCondition::NoSlip);
+                match (pass, vc) {
+                    (0, VelocityCondition::Prescribed(v)) => {
+                        let ids = [
+                            intern(tag, 0, &v[0], &mut exprs),
+                            intern(tag, 1, &v[1], &mut exprs),
+                        ];
+                        for &node in &nodes {
+                            for c in 0..2 {
+                                vel[c * n + node] = Some(Fixed::Expr(ids[c], node));
+                            }
+                        }
+                    }
+                    (1, VelocityCondition::NoSlip) => {
+                        for &node in &nodes {
+                            for c in 0..2 {
+                                vel[c * n + node] = Some(Fixed::Zero);
+                            }
+                        }
+                    }
+                    (0, VelocityCondition::Outflow) => has_outflow = true,
+                    _ => {}
+                }
+                if pass == 0 {
+                    match cond.map(|c| &c.2) {
+                        Some(ThermalCondition::Temperature(e)) => {
+                            let id = intern(tag, 2, e, &mut exprs);
+                            for &node in &nodes {
+                                temp[node] = Some(Fixed::Expr(id, node));
+                            }
+                        }
+                        Some(ThermalCondition::HeatFlux(e)) => {
+                            let id = intern(tag, 3, e, &mut exprs);
+                            heat_flux.push((nodes, id));
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+        let pin_pressure = !has_outflow;
+
+        // Prescribed unknowns and their value sources, in global order (the
+        // order ReducedSystem lists them).
+        let mut fixed_dofs = Vec::new();
+        let mut velocity_fixed = Vec::new();
+        for (d, f) in vel.iter().enumerate() {
+            if let Some(f) = f {
+                fixed_dofs.push(d);
+                velocity_fixed.push(*f);
+            }
+        }
+        if pin_pressure {
+            // Only velocity is prescribed: pressure is fixed up to a constant.
+            fixed_dofs.push(2 * n);
+            velocity_fixed.push(Fixed::Zero);
+        }
+        let momentum = ReducedSystem::new(2 * n + np, &momentum_columns(&space), &fixed_dofs)
+            .map_err(|e| FluidError::Solve {
+                step: 0,
+                time: 0.0,
+                field: "momentum",
+                reason: e,
+            })?;
+        let mut temp_dofs = Vec::new();
+        let mut temperature_fixed = Vec::new();
+        for (d, f) in temp.iter().enumerate() {
+            if let Some(f) = f {
+                temp_dofs.push(d);
+                temperature_fixed.push(*f);
+            }
+        }
+        let energy = ReducedSystem::new(n, &scalar_columns(&space), &temp_dofs).map_err(|e| {
+            FluidError::Solve {
+                step: 0,
+                time: 0.0,
+                field: "energy",
+                reason: e,
+            }
+        })?;
+
+        // Constant matrices on the node pattern.
+        let nnz = space.pattern.nnz();
+        let mut mass = vec![0.0; nnz];
+        let mut stiffness = vec![0.0; nnz];
+        let mut div = [vec![0.0; nnz], vec![0.0; nnz]];
+        let r = &space.reference;
+        let locals: Vec<ConstantLocals> = space
+            .geometry
+            .par_iter()
+            .map(|g| {
+                let (mut m, mut k, mut d) = ([0.0; 81], [0.0; 81], [[0.0; 36]; 2]);
+                for q in 0..NQ {
+                    let w = g.jxw[q];
+                    for a in 0..9 {
+                        for b in 0..9 {
+                            m[a * 9 + b] += w * r.shape[q][a] * r.shape[q][b];
+                            k[a * 9 + b] += w
+                                * (g.grad[q][a][0] * g.grad[q][b][0]
+                                    + g.grad[q][a][1] * g.grad[q][b][1]);
+                        }
+                    }
+                    for a in 0..4 {
+                        for b in 0..9 {
+                            for c in 0..2 {
+                                d[c][a * 9 + b] -= w * r.pshape[q][a] * g.grad[q][b][c];
+                            }
+                        }
+                    }
+                }
+                (m, k, d)
+            })
+            .collect();
+        for (pos, (m, k, d)) in space.cell_positions.iter().zip(&locals) {
+            for e in 0..81 {
+                mass[pos[e]] += m[e];
+                stiffness[pos[e]] += k[e];
+            }
+            // Pressure rows are the vertex nodes, local 0..4.
+            for e in 0..36 {
+                for c in 0..2 {
+                    div[c][pos[e]] += d[c][e];
+                }
+            }
+        }
+        let domain_area = space.node_integral.iter().sum();
+
+        let initial_time = 0.0;
+        let mut velocity = vec![0.0; 2 * n];
+        let mut temperature = vec![0.0; n];
+        for (i, p) in space.mesh.points.iter().enumerate() {
+            for c in 0..2 {
+                velocity[2 * i + c] = config.initial.velocity[c].eval(*p, initial_time);
+            }
+            temperature[i] = config.initial.temperature.eval(*p, initial_time);
+        }
+        let state = State {
+            step: 0,
+            time: initial_time,
+            velocity_old: velocity.clone(),
+            velocity,
+            pressure: vec![0.0; np],
+            temperature_old: temperature.clone(),
+            temperature,
+            dt_old: None,
+        };
+        let penalty = PenaltyData::none(n);
+        Ok(FluidSolver {
+            config,
+            space,
+            mass,
+            stiffness,
+            div,
+            momentum,
+            energy,
+            exprs,
+            velocity_fixed,
+            temperature_fixed,
+            heat_flux,
+            pin_pressure,
+            domain_area,
+            state,
+            saved: None,
+            penalty,
+        })
+    }
+
+    /// The Quad9 mesh whose nodes carry velocity and temperature (what the
+    /// coupling sees). Pressure lives on its cell vertices.
+    pub fn velocity_nodes(&self) -> &Mesh {
+        &self.space.mesh
+    }
+
+    pub fn space(&self) -> &Space {
+        &self.space
+    }
+
+    pub fn config(&self) -> &FluidConfig {
+        &self.config
+    }
+
+    pub fn n_nodes(&self) -> usize {
+        self.space.n_nodes
+    }
+
+    /// Unknowns of the momentum-continuity system (free ones).
+    pub fn n_momentum_unknowns(&self) -> usize {
+        self.momentum.n_free()
+    }
+
+    pub fn time(&self) -> f64 {
+        self.state.time
+    }
+
+    pub fn step(&self) -> u64 {
+        self.state.step
+    }
+
+    /// Set the clock (before the first step, e.g. a run's start time).
+    pub fn set_time(&mut self, t: f64) {
+        self.state.time = t;
+    }
+
+    /// Interleaved nodal velocity [u0x, u0y, u1x, ...].
+    pub fn velocity(&self) -> &[f64] {
+        &self.state.velocity
+    }
+
+    /// Pressure at the vertices (`space().pressure_nodes` order).
+    pub fn pressure(&self) -> &[f64] {
+        &self.state.pressure
+    }
+
+    pub fn temperature(&self) -> &[f64] {
+        &self.state.temperature
+    }
+
+    /// Overwrite the nodal velocity and temperature (initial data from a
+    /// coupling partner or a restart). The history is reset to these values.
+    pub fn set_fields(&mut self, velocity: &[f64], temperature: &[f64]) -> Result<(), FluidError> {
+        let n = self.space.n_nodes;
+        if velocity.len() != 2 * n || temperature.len() != n {
+            return Err(FluidError::Config(format!(
+                "set_fields: expected {} velocity and {n} temperature values, got {} and {}",
+                2 * n,
+                velocity.len(),
+                temperature.len()
+            )));
+        }
+        self.state.velocity = velocity.to_vec();
+        self.state.velocity_old = velocity.to_vec();
+        self.state.temperature = temperature.to_vec();
+        self.state.temperature_old = temperature.to_vec();
+        self.state.dt_old = None;
+        Ok(())
+    }
+
+    /// Pressure interpolated to every node (bilinear inside each cell).
+    pub fn pressure_at_nodes(&self) -> Vec<f64> {
+        let s = &self.space;
+        let mut out = vec![0.0; s.n_nodes];
+        for c in &s.cells {
+            let pv: Vec<f64> = c[..4]
+                .iter()
+                .map(|&v| self.state.pressure[s.pressure_index[v]])
+                .collect();
+            for a in 0..4 {
+                out[c[a]] = pv[a];
+                out[c[4 + a]] = 0.5 * (pv[a] + pv[(a + 1) % 4]);
+            }
+            out[c[8]] = 0.25 * pv.iter().sum::<f64>();
+        }
+        out
+    }
+
+    /// Remember the current state (t_n) so a step can be solved again.
+    pub fn checkpoint(&mut self) {
+        self.saved = Some(self.state.clone());
+    }
+
+    /// Go back to the last checkpoint.
+    pub fn restore(&mut self) -> Result<(), FluidError> {
+        self.state = self.saved.clone().ok_or(FluidError::NoCheckpoint)?;
+        Ok(())
+    }
+
+    /// The penalty data of the last step.
+    pub fn penalty(&self) -> &PenaltyData {
+        &self.penalty
+    }
+
+    /// solid_fraction_i = weight_i / integral of w_i, from the last step's penalty.
+    pub fn solid_fraction(&self) -> Vec<f64> {
+        self.penalty
+            .weight
+            .iter()
+            .zip(&self.space.node_integral)
+            .map(|(w, m)| w / m)
+            .collect()
+    }
+
+    /// Penalty force density rho (u_i - u~_i) / eps per node (force on the
+    /// solid per unit overlap volume, interleaved); zero outside the solid.
+    pub fn penalty_force_density(&self) -> Vec<f64> {
+        let rho = self.config.material.density;
+        let eps = self.config.penalty_relaxation_time;
+        let mut f = vec![0.0; 2 * self.space.n_nodes];
+        for (i, &w) in self.penalty.weight.iter().enumerate() {
+            if w > 0.0 {
+                for c in 0..2 {
+                    f[2 * i + c] = rho
+                        * (self.state.velocity[2 * i + c] - self.penalty.velocity[2 * i + c])
+                        / eps;
+                }
+            }
+        }
+        f
+    }
+
+    /// Penalty heat density rho c (T_i - T~_i) / eps per node (heat into the
+    /// solid per unit overlap volume, W/m^3); zero outside the solid.
+    pub fn penalty_heat_density(&self) -> Vec<f64> {
+        let m = &self.config.material;
+        let eps = self.config.penalty_relaxation_time;
+        self.penalty
+            .weight
+            .iter()
+            .enumerate()
+            .map(|(i, &w)| {
+                if w > 0.0 && self.penalty.thermal {
+                    m.density
+                        * m.specific_heat
+                        * (self.state.temperature[i] - self.penalty.temperature[i])
+                        / eps
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    /// The solution at point `p`, or None outside the mesh.
+    pub fn sample(&self, p: [f64; 2]) -> Option<Sample> {
+        let s = &self.space;
+        let (c, xi) = s.locate(p)?;
+        let u = s.interpolate(c, xi, &self.state.velocity, 2);
+        let t = s.interpolate(c, xi, &self.state.temperature, 1)[0];
+        let psi = crate::space::q1_reference(xi);
+        let pr: f64 = (0..4)
+            .map(|a| psi[a] * self.state.pressure[s.pressure_index[s.cells[c][a]]])
+            .sum();
+        Some(Sample {
+            velocity: [u[0], u[1]],
+            pressure: pr,
+            temperature: t,
+        })
+    }
+
+    /// L2 norm of (u_h - u) over the domain (3x3 Gauss per cell).
+    pub fn velocity_l2_error(&self, exact: impl Fn([f64; 2]) -> [f64; 2]) -> f64 {
+        self.l2_error(|c, q, x| {
+            let u = self.at_quadrature(c, q, &self.state.velocity, 2);
+            let e = exact(x);
+            (u[0] - e[0]).powi(2) + (u[1] - e[1]).powi(2)
+        })
+    }
+
+    /// L2 norm of (T_h - T) over the domain.
+    pub fn temperature_l2_error(&self, exact: impl Fn([f64; 2]) -> f64) -> f64 {
+        self.l2_error(|c, q, x| {
+            (self.at_quadrature(c, q, &self.state.temperature, 1)[0] - exact(x)).powi(2)
+        })
+    }
+
+    /// L2 norm of (p_h - p) over the domain, both with their means removed
+    /// (the pressure of an enclosed flow is fixed up to a constant).
+    pub fn pressure_l2_error(&self, exact: impl Fn([f64; 2]) -> f64) -> f64 {
+        let s = &self.space;
+        let ph = |c: usize, q: usize| -> f64 {
+            (0..4)
+                .map(|a| {
+                    s.reference.pshape[q][a] * self.state.pressure[s.pressure_index[s.cells[c][a]]]
+                })
+                .sum()
+        };
+        let mut mean = 0.0;
+        for (c, g) in s.geometry.iter().enumerate() {
+            for q in 0..NQ {
+                mean += (ph(c, q) - exact(g.x[q])) * g.jxw[q];
+            }
+        }
+        mean /= self.domain_area;
+        self.l2_error(|c, q, x| (ph(c, q) - exact(x) - mean).powi(2))
+    }
+
+    fn at_quadrature(&self, c: usize, q: usize, nodal: &[f64], stride: usize) -> [f64; 2] {
+        let s = &self.space;
+        let mut out = [0.0; 2];
+        for a in 0..9 {
+            for (k, o) in out.iter_mut().enumerate().take(stride) {
+                *o += s.reference.shape[q][a] * nodal[s.cells[c][a] * stride + k];
+            }
+        }
+        out
+    }
+
+    fn l2_error(&self, sq: impl Fn(usize, usize, [f64; 2]) -> f64) -> f64 {
+        let s = &self.space;
+        let mut sum = 0.0;
+        for (c, g) in s.geometry.iter().enumerate() {
+            for q in 0..NQ {
+                sum += sq(c, q, g.x[q]) * g.jxw[q];
+            }
+        }
+        sum.sqrt()
+    }
+
+    /// Write velocity, pressure, temperature, solid fraction and penalty
+    /// densities at the current time to a PVD series.
+    pub fn write_output(&self, writer: &mut PvdWriter) -> Result<PathBuf, FluidError> {
+        let p = self.pressure_at_nodes();
+        let chi = self.solid_fraction();
+        let f = self.penalty_force_density();
+        let q = self.penalty_heat_density();
+        let fields = [
+            Field::point("velocity", 2, &self.state.velocity),
+            Field::point("pressure", 1, &p),
+            Field::point("temperature", 1, &self.state.temperature),
+            Field::point("solid_fraction", 1, &chi),
+            Field::point("penalty_force_density", 2, &f),
+            Field::point("penalty_heat_density", 1, &q),
+        ];
+        Ok(writer.write_step(self.state.time, &self.space.mesh, &fields)?)
+    }
+
+    fn fixed_values(&self, fixed: &[Fixed], t: f64) -> Vec<f64> {
+        fixed
+            .iter()
+            .map(|f| match *f {
+                Fixed::Zero => 0.0,
+                Fixed::Expr(e, node) => self.exprs[e].eval(self.space.mesh.points[node], t),
+            })
+            .collect()
+    }
+
+    /// Solve t_n -> t_n + dt from the current state with the given penalty
+    /// data. On error the state is left at t_n.
+    pub fn advance(&mut self, dt: f64, penalty: &PenaltyData) -> Result<StepReport, FluidError> {
+        let start = Instant::now();
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(FluidError::TimeStep(dt));
+        }
+        let n = self.space.n_nodes;
+        penalty.check(n)?;
+        let step = self.state.step + 1;
+        let t_new = self.state.time + dt;
+        let scheme = self.config.time.scheme;
+        // Time derivative (a0 u^{n+1} - history) / dt, and an extrapolated
+        // first guess for the advecting velocity.
+        let (a0, h_new, h_old, guess_new, guess_old) = match (scheme, self.state.dt_old) {
+            (Scheme::Steady, _) => (0.0, 0.0, 0.0, 1.0, 0.0),
+            (Scheme::Euler, _) | (Scheme::Bdf2, None) => (1.0, 1.0, 0.0, 1.0, 0.0),
+            (Scheme::Bdf2, Some(dt_old)) => {
+                let w = dt / dt_old;
+                (
+                    (1.0 + 2.0 * w) / (1.0 + w),
+                    1.0 + w,
+                    -w * w / (1.0 + w),
+                    1.0 + w,
+                    -w,
+                )
+            }
+        };
+        let mut report = StepReport {
+            step,
+            time: t_new,
+            dt,
+            ..Default::default()
+        };
+        let history = |new: &[f64], old: &[f64]| -> Vec<f64> {
+            new.iter()
+                .zip(old)
+                .map(|(a, b)| (h_new * a + h_old * b) / dt)
+                .collect()
+        };
+        let u_hist = history(&self.state.velocity, &self.state.velocity_old);
+        let mut u_guess: Vec<f64> = self
+            .state
+            .velocity
+            .iter()
+            .zip(&self.state.velocity_old)
+            .map(|(a, b)| guess_new * a + guess_old * b)
+            .collect();
+        // Prescribed values belong in the guess so the advecting field sees them.
+        let g = self.fixed_values(&self.velocity_fixed, t_new);
+        let (velocity, pressure, iterations, residual) = self.solve_momentum(
+            step,
+            t_new,
+            dt,
+            a0,
+            &u_hist,
+            &mut u_guess,
+            &g,
+            penalty,
+            &mut report,
+        )?;
+        report.picard_iterations = iterations;
+        report.momentum_residual = residual;
+
+        let energy_start = Instant::now();
+        let t_hist = history(&self.state.temperature, &self.state.temperature_old);
+        let temperature = self.solve_energy(step, t_new, dt, a0, &velocity, &t_hist, penalty)?;
+        report.energy_seconds = energy_start.elapsed().as_secs_f64();
+
+        let old = std::mem::replace(&mut self.state.velocity, velocity);
+        self.state.velocity_old = old;
+        let old = std::mem::replace(&mut self.state.temperature, temperature);
+        self.state.temperature_old = old;
+        self.state.pressure = pressure;
+        self.state.time = t_new;
+        self.state.step = step;
+        self.state.dt_old = Some(dt);
+        self.penalty = penalty.clone();
+        report.total_seconds = start.elapsed().as_secs_f64();
+        Ok(report)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn solve_momentum(
+        &self,
+        step: u64,
+        t_new: f64,
+        dt: f64,
+        a0: f64,
+        u_hist: &[f64],
+        u_guess: &mut [f64],
+        g: &[f64],
+        penalty: &PenaltyData,
+        report: &mut StepReport,
+    ) -> Result<(Vec<f64>, Vec<f64>, usize, f64), FluidError> {
+        let s = &self.space;
+        let n = s.n_nodes;
+        let np = s.n_pressure();
+        let mat = &self.config.material;
+        let rho = mat.density;
+        let eps = self.config.penalty_relaxation_time;
+        let fail = |field: &'static str, reason: String| FluidError::Diverged {
+            step,
+            time: t_new,
+            field,
+            reason,
+        };
+
+        // Constant part: a0 rho/dt M + mu K.
+        let m_coef = a0 * rho / dt;
+        let base: Vec<f64> = self
+            .mass
+            .iter()
+            .zip(&self.stiffness)
+            .map(|(m, k)| m_coef * m + mat.viscosity * k)
+            .collect();
+        let diag: Vec<f64> = penalty.weight.iter().map(|w| rho * w / eps).collect();
+
+        // Right-hand side: rho M history + rho g + penalty rho w/eps u~.
+        let mut b = vec![0.0; 2 * n + np];
+        for c in 0..2 {
+            let hist: Vec<f64> = (0..n).map(|i| u_hist[2 * i + c]).collect();
+            let mh = pattern_mul(s, &self.mass, &hist);
+            for i in 0..n {
+                b[c * n + i] = rho * mh[i]
+                    + rho * self.config.gravity[c] * s.node_integral[i]
+                    + diag[i] * penalty.velocity[2 * i + c];
+            }
+        }
+
+        // Global unknown vector [ux, uy, p] with the prescribed values set.
+        let mut x = vec![0.0; 2 * n + np];
+        for i in 0..n {
+            x[i] = u_guess[2 * i];
+            x[n + i] = u_guess[2 * i + 1];
+        }
+        x[2 * n..].copy_from_slice(&self.state.pressure);
+        for (&d, &v) in self.momentum.fixed.iter().zip(g) {
+            x[d] = v;
+        }
+
+        let tol = self.config.solver.nonlinear_tolerance;
+        let max_it = self.config.solver.max_nonlinear_iterations;
+        let mut first_residual = None;
+        let mut node_values = vec![0.0; base.len()];
+        let sys = &self.momentum;
+        for it in 0..=max_it {
+            let t0 = Instant::now();
+            // Picard: advect with the current iterate.
+            let conv = self.convection(&x[..n], &x[n..2 * n]);
+            for ((v, b0), c) in node_values.iter_mut().zip(&base).zip(&conv) {
+                *v = b0 + rho * c;
+            }
+            let blocks = Blocks {
+                node: &node_values,
+                diag: &diag,
+                div: [&self.div[0], &self.div[1]],
+            };
+            let values = sys.values(&blocks);
+            let rhs = sys.reduced_rhs(&blocks, &b, g);
+            let x_free = sys.restrict(&x);
+            let r = sys.residual(&values, &rhs, &x_free);
+            report.assembly_seconds += t0.elapsed().as_secs_f64();
+            let rn = norm(&r);
+            let bn = norm(&rhs).max(f64::MIN_POSITIVE);
+            if !rn.is_finite() {
+                return Err(fail(
+                    "momentum",
+                    "residual is not finite (NaN or inf)".into(),
+                ));
+            }
+            let first = *first_residual.get_or_insert(rn);
+            if it > 0 {
+                if rn <= tol * bn {
+                    let velocity = (0..n).flat_map(|i| [x[i], x[n + i]]).collect();
+                    let mut p = x[2 * n..].to_vec();
+                    if self.pin_pressure {
+                        self.remove_mean_pressure(&mut p);
+                    }
+                    return Ok((velocity, p, it, rn / bn));
+                }
+                if rn > self.config.solver.divergence_factor * first.max(tol * bn) {
+                    return Err(fail(
+                        "momentum",
+                        format!(
+                            "Picard iteration diverges: residual grew from {first:.3e} to {rn:.3e} in {it} iterations (reduce dt)"
+                        ),
+                    ));
+                }
+            }
+            if it == max_it {
+                return Err(FluidError::NotConverged {
+                    step,
+                    time: t_new,
+                    field: "momentum",
+                    iterations: max_it,
+                    residual: rn / bn,
+                    tolerance: tol,
+                });
+            }
+            let t1 = Instant::now();
+            let lu = sys.factor(&values).map_err(|reason| FluidError::Solve {
+                step,
+                time: t_new,
+                field: "momentum",
+                reason,
+            })?;
+            report.factor_seconds += t1.elapsed().as_secs_f64();
+            let t2 = Instant::now();
+            let mut sol = rhs;
+            lu.solve_in_place(&mut sol);
+            report.solve_seconds += t2.elapsed().as_secs_f64();
+            if let Some(k) = sol.iter().position(|v| !v.is_finite()) {
+                let d = sys.free[k];
+                let field = if d < 2 * n { "velocity" } else { "pressure" };
+                return Err(fail(field, "is not finite after the linear solve".into()));
+            }
+            sys.expand(&sol, g, &mut x);
+        }
+        unreachable!("the loop returns at it == max_it")
+    }
+
+    /// Convection matrix values int w_a (w . grad w_b) on the pattern for the
+    /// advecting field (ux, uy) given per node.
+    fn convection(&self, ux: &[f64], uy: &[f64]) -> Vec<f64> {
+        let s = &self.space;
+        let r = &s.reference;
+        let locals: Vec<[f64; 81]> = s
+            .cells
+            .par_iter()
+            .zip(&s.geometry)
+            .map(|(c, g)| {
+                let mut k = [0.0; 81];
+                for q in 0..NQ {
+                    let (mut wx, mut wy) = (0.0, 0.0);
+                    for a in 0..9 {
+                        wx += r.shape[q][a] * ux[c[a]];
+                        wy += r.shape[q][a] * uy[c[a]];
+                    }
+                    let mut adv = [0.0; 9];
+                    for b in 0..9 {
+                        adv[b] = g.jxw[q] * (wx * g.grad[q][b][0] + wy * g.grad[q][b][1]);
+                    }
+                    for a in 0..9 {
+                        let na = r.shape[q][a];
+                        for b in 0..9 {
+                            k[a * 9 + b] += na * adv[b];
+                        }
+                    }
+                }
+                k
+            })
+            .collect();
+        let mut out = vec![0.0; s.pattern.nnz()];
+        for (pos, k) in s.cell_positions.iter().zip(&locals) {
+            for e in 0..81 {
+                out[pos[e]] += k[e];
+            }
+        }
+        out
+    }
+
+    fn remove_mean_pressure(&self, p: &mut [f64]) {
+        let s = &self.space;
+        let r = &s.reference;
+        let mut integral = 0.0;
+        for (c, g) in s.cells.iter().zip(&s.geometry) {
+            for q in 0..NQ {
+                let v: f64 = (0..4)
+                    .map(|a| r.pshape[q][a] * p[s.pressure_index[c[a]]])
+                    .sum();
+                integral += v * g.jxw[q];
+            }
+        }
+        let mean = integral / self.domain_area;
+        p.iter_mut().for_each(|v| *v -= mean);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn solve_energy(
+        &self,
+        step: u64,
+        t_new: f64,
+        dt: f64,
+        a0: f64,
+        velocity: &[f64],
+        t_hist: &[f64],
+        penalty: &PenaltyData,
+    ) -> Result<Vec<f64>, FluidError> {
+        let s = &self.space;
+        let r = &s.reference;
+        let n = s.n_nodes;
+        let mat = &self.config.material;
+        let rc = mat.density * mat.specific_heat;
+        let k_cond = mat.conductivity;
+        let kappa = k_cond / rc;
+        let mu = mat.viscosity;
+        let eps = self.config.penalty_relaxation_time;
+        let m = a0 / dt;
+        let supg = self.config.solver.supg;
+        let dissipation = self.config.solver.viscous_dissipation;
+        let locals: Vec<([f64; 81], [f64; 9])> = s
+            .cells
+            .par_iter()
+            .zip(&s.geometry)
+            .map(|(c, g)| {
+                let mut k = [0.0; 81];
+                let mut f = [0.0; 9];
+                for q in 0..NQ {
+                    let (mut wx, mut wy, mut hq) = (0.0, 0.0, 0.0);
+                    let mut grad_u = [[0.0; 2]; 2];
+                    for a in 0..9 {
+                        let na = r.shape[q][a];
+                        let (ua, va) = (velocity[2 * c[a]], velocity[2 * c[a] + 1]);
+                        wx += na * ua;
+                        wy += na * va;
+                        hq += na * t_hist[c[a]];
+                        for d in 0..2 {
+                            grad_u[0][d] += ua * g.grad[q][a][d];
+                            grad_u[1][d] += va * g.grad[q][a][d];
+                        }
+                    }
+                    // sigma : grad u = 2 mu eps(u) : eps(u).
+                    let source = if dissipation {
+                        let shear = grad_u[0][1] + grad_u[1][0];
+                        2.0 * mu
+                            * (grad_u[0][0] * grad_u[0][0]
+                                + grad_u[1][1] * grad_u[1][1]
+                                + 0.5 * shear * shear)
+                    } else {
+                        0.0
+                    };
+                    let speed = (wx * wx + wy * wy).sqrt();
+                    let tau = if supg && speed > 0.0 {
+                        // Q2: half the cell length along the flow.
+                        let h = 0.5 * g.length_along([wx / speed, wy / speed]);
+                        let diff = 4.0 * kappa / (h * h);
+                        1.0 / ((2.0 * m).powi(2) + (2.0 * speed / h).powi(2) + 9.0 * diff * diff)
+                            .sqrt()
+                    } else {
+                        0.0
+                    };
+                    let jxw = g.jxw[q];
+                    let mut op = [0.0; 9];
+                    for b in 0..9 {
+                        let gb = g.grad[q][b];
+                        // rho c (m N_b + w . grad N_b) - k lap N_b
+                        op[b] = rc * (m * r.shape[q][b] + wx * gb[0] + wy * gb[1])
+                            - k_cond * g.lap[q][b];
+                    }
+                    let load = rc * hq + source;
+                    for a in 0..9 {
+                        let na = r.shape[q][a];
+                        let ga = g.grad[q][a];
+                        let sa = tau * (wx * ga[0] + wy * ga[1]);
+                        f[a] += jxw * (na + sa) * load;
+                        for b in 0..9 {
+                            let gb = g.grad[q][b];
+                            let galerkin = na * rc * (m * r.shape[q][b] + wx * gb[0] + wy * gb[1])
+                                + k_cond * (ga[0] * gb[0] + ga[1] * gb[1]);
+                            k[a * 9 + b] += jxw * (galerkin + sa * op[b]);
+                        }
+                    }
+                }
+                (k, f)
+            })
+            .collect();
+        let mut values = vec![0.0; s.pattern.nnz()];
+        let mut b = vec![0.0; n];
+        for ((pos, c), (k, f)) in s.cell_positions.iter().zip(&s.cells).zip(&locals) {
+            for e in 0..81 {
+                values[pos[e]] += k[e];
+            }
+            for a in 0..9 {
+                b[c[a]] += f[a];
+            }
+        }
+        // Heat flux into the fluid on Line3 facets.
+        let (gx, gw) = (
+            [-(0.6f64).sqrt(), 0.0, (0.6f64).sqrt()],
+            [5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0],
+        );
+        for &(nodes, e) in &self.heat_flux {
+            let p: Vec<[f64; 3]> = nodes.iter().map(|&v| s.mesh.points[v]).collect();
+            for (xi, w) in gx.iter().zip(gw) {
+                let nv = [0.5 * xi * (xi - 1.0), 0.5 * xi * (xi + 1.0), 1.0 - xi * xi];
+                let dn = [xi - 0.5, xi + 0.5, -2.0 * xi];
+                let mut x = [0.0; 3];
+                let mut t = [0.0; 2];
+                for a in 0..3 {
+                    for d in 0..2 {
+                        x[d] += nv[a] * p[a][d];
+                        t[d] += dn[a] * p[a][d];
+                    }
+                }
+                let ds = (t[0] * t[0] + t[1] * t[1]).sqrt();
+                let qv = self.exprs[e].eval(x, t_new);
+                for a in 0..3 {
+                    b[nodes[a]] += w * ds * qv * nv[a];
+                }
+            }
+        }
+        let diag: Vec<f64> = if penalty.thermal {
+            penalty.weight.iter().map(|w| rc * w / eps).collect()
+        } else {
+            vec![0.0; n]
+        };
+        for i in 0..n {
+            b[i] += diag[i] * penalty.temperature[i];
+        }
+        let g = self.fixed_values(&self.temperature_fixed, t_new);
+        let blocks = Blocks {
+            node: &values,
+            diag: &diag,
+            div: [&[], &[]],
+        };
+        let sys = &self.energy;
+        let values = sys.values(&blocks);
+        let mut rhs = sys.reduced_rhs(&blocks, &b, &g);
+        let lu = sys.factor(&values).map_err(|reason| FluidError::Solve {
+            step,
+            time: t_new,
+            field: "energy",
+            reason,
+        })?;
+        lu.solve_in_place(&mut rhs);
+        if rhs.iter().any(|v| !v.is_finite()) {
+            return Err(FluidError::Diverged {
+                step,
+                time: t_new,
+                field: "temperature",
+                reason: "is not finite after the linear solve".into(),
+            });
+        }
+        let mut t = vec![0.0; n];
+        sys.expand(&rhs, &g, &mut t);
+        Ok(t)
+    }
+}
+
+/// Matrix on the node pattern times a vector (the pattern is symmetric, so
+/// column storage works for rows too).
+fn pattern_mul(s: &Space, values: &[f64], x: &[f64]) -> Vec<f64> {
+    let p = &s.pattern;
+    (0..s.n_nodes)
+        .into_par_iter()
+        .map(|i| {
+            (p.col_ptr[i]..p.col_ptr[i + 1])
+                .map(|k| values[s.transpose[k]] * x[p.row_idx[k]])
+                .sum()
+        })
+        .collect()
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}

@@ -1,0 +1,190 @@
+//! Navier-Stokes against analytic solutions and published tables.
+
+mod common;
+use common::*;
+use tfsi_fluid::PenaltyData;
+
+/// Plane Poiseuille flow, u = U 4y(H-y)/H^2, dp/dx = -8 mu U / H^2: in the
+/// Taylor-Hood space (quadratic velocity, linear pressure) the discrete
+/// solution is the exact one, so the error is round-off.
+#[test]
+fn poiseuille_parabola_and_pressure_drop() {
+    let (l, h, u_max, mu) = (2.0, 0.5, 0.3, 0.01);
+    let cfg = format!(
+        r#"
+        [material]
+        density = 1.0
+        viscosity = {mu}
+        specific_heat = 1.0
+        conductivity = 1.0
+        [time]
+        scheme = "steady"
+        [boundary.left]
+        velocity = ["{u_max} * 4 * y * ({h} - y) / {h}^2", 0]
+        [boundary.right]
+        outflow = true
+        "#
+    );
+    let mut f = solver(&cfg, [0.0, 0.0], [l, h], 8, 3);
+    let r = f.advance(1.0, &PenaltyData::none(f.n_nodes())).unwrap();
+    let exact = |x: [f64; 2]| [u_max * 4.0 * x[1] * (h - x[1]) / (h * h), 0.0];
+    let err = f.velocity_l2_error(exact);
+    assert!(err < 1e-10, "velocity L2 error {err:e}");
+    let dpdx = -8.0 * mu * u_max / (h * h);
+    // Do-nothing outflow: p = mu du/dx = 0 at x = L.
+    let p_err = f.pressure_l2_error(|x| dpdx * (x[0] - l));
+    assert!(p_err < 1e-9, "pressure L2 error {p_err:e}");
+    let s_in = f.sample([0.0, 0.3]).unwrap();
+    let s_out = f.sample([l, 0.3]).unwrap();
+    let drop = s_in.pressure - s_out.pressure;
+    assert!(
+        (drop - (-dpdx * l)).abs() < 1e-9 * (-dpdx * l),
+        "pressure drop {drop}"
+    );
+    assert!(s_out.pressure.abs() < 1e-9);
+    eprintln!(
+        "poiseuille: {} Picard iterations, velocity error {err:.2e}, pressure error {p_err:.2e}",
+        r.picard_iterations
+    );
+}
+
+fn kovasznay(n: usize) -> (f64, f64, usize) {
+    let re = 40.0f64;
+    let lambda = re / 2.0 - (re * re / 4.0 + 4.0 * std::f64::consts::PI.powi(2)).sqrt();
+    let u = format!("1 - exp({lambda} * x) * cos(2 * PI * y)");
+    let v = format!("{lambda} / (2 * PI) * exp({lambda} * x) * sin(2 * PI * y)");
+    let cfg = format!(
+        r#"
+        [material]
+        density = 1.0
+        viscosity = {nu}
+        specific_heat = 1.0
+        conductivity = 1.0
+        [time]
+        scheme = "steady"
+        [boundary.left]
+        velocity = ["{u}", "{v}"]
+        [boundary.right]
+        velocity = ["{u}", "{v}"]
+        [boundary.bottom]
+        velocity = ["{u}", "{v}"]
+        [boundary.top]
+        velocity = ["{u}", "{v}"]
+        "#,
+        nu = 1.0 / re
+    );
+    let mut f = solver(&cfg, [-0.5, -0.5], [1.0, 1.5], 3 * n, 4 * n);
+    let r = f.advance(1.0, &PenaltyData::none(f.n_nodes())).unwrap();
+    let tau = 2.0 * std::f64::consts::PI;
+    let eu = f.velocity_l2_error(|x| {
+        let e = (lambda * x[0]).exp();
+        [
+            1.0 - e * (tau * x[1]).cos(),
+            lambda / tau * e * (tau * x[1]).sin(),
+        ]
+    });
+    let ep = f.pressure_l2_error(|x| 0.5 * (1.0 - (2.0 * lambda * x[0]).exp()));
+    (eu, ep, r.picard_iterations)
+}
+
+/// Kovasznay flow (Re = 40), an exact Navier-Stokes solution: Taylor-Hood
+/// errors fall like h^3 (velocity, L2) and h^2 (pressure, L2).
+#[test]
+fn kovasznay_flow_converges_at_taylor_hood_rates() {
+    let runs: Vec<_> = [2, 4, 8].iter().map(|&n| kovasznay(n)).collect();
+    for (k, r) in runs.iter().enumerate() {
+        eprintln!(
+            "kovasznay h = 0.5/{}: |u - u_h| = {:.3e}, |p - p_h| = {:.3e}, {} Picard iterations",
+            [2, 4, 8][k],
+            r.0,
+            r.1,
+            r.2
+        );
+    }
+    let (ru, rp) = (rate(runs[1].0, runs[2].0), rate(runs[1].1, runs[2].1));
+    eprintln!("kovasznay rates: velocity {ru:.2}, pressure {rp:.2}");
+    assert!(ru > 2.8, "velocity L2 rate {ru}");
+    assert!(rp > 1.8, "pressure L2 rate {rp}");
+}
+
+/// Ghia, Ghia & Shin (1982), Re = 100, Table I: u on the vertical centreline.
+const GHIA_U: [(f64, f64); 17] = [
+    (1.0000, 1.00000),
+    (0.9766, 0.84123),
+    (0.9688, 0.78871),
+    (0.9609, 0.73722),
+    (0.9531, 0.68717),
+    (0.8516, 0.23151),
+    (0.7344, 0.00332),
+    (0.6172, -0.13641),
+    (0.5000, -0.20581),
+    (0.4531, -0.21090),
+    (0.2813, -0.15662),
+    (0.1719, -0.10150),
+    (0.1016, -0.06434),
+    (0.0703, -0.04775),
+    (0.0625, -0.04192),
+    (0.0547, -0.03717),
+    (0.0000, 0.00000),
+];
+
+/// Ghia, Ghia & Shin (1982), Re = 100, Table II: v on the horizontal centreline.
+const GHIA_V: [(f64, f64); 17] = [
+    (1.0000, 0.00000),
+    (0.9688, -0.05906),
+    (0.9609, -0.07391),
+    (0.9531, -0.08864),
+    (0.9453, -0.10313),
+    (0.9063, -0.16914),
+    (0.8594, -0.22445),
+    (0.8047, -0.24533),
+    (0.5000, 0.05454),
+    (0.2344, 0.17527),
+    (0.2266, 0.17507),
+    (0.1563, 0.16077),
+    (0.0938, 0.12317),
+    (0.0781, 0.10890),
+    (0.0703, 0.10091),
+    (0.0625, 0.09233),
+    (0.0000, 0.00000),
+];
+
+fn cavity(n: usize) -> (f64, f64) {
+    let cfg = r#"
+        [material]
+        density = 1.0
+        viscosity = 0.01
+        specific_heat = 1.0
+        conductivity = 1.0
+        [time]
+        scheme = "steady"
+        [boundary.top]
+        velocity = [1, 0]
+        "#;
+    let mut f = solver(cfg, [0.0, 0.0], [1.0, 1.0], n, n);
+    let r = f.advance(1.0, &PenaltyData::none(f.n_nodes())).unwrap();
+    let mut du: f64 = 0.0;
+    let mut dv: f64 = 0.0;
+    // The lid's end nodes belong to the side walls (no-slip wins there), so
+    // the table's y = 1 point is compared just inside the lid.
+    for &(y, u) in &GHIA_U[1..] {
+        du = du.max((f.sample([0.5, y]).unwrap().velocity[0] - u).abs());
+    }
+    for &(x, v) in &GHIA_V {
+        dv = dv.max((f.sample([x, 0.5]).unwrap().velocity[1] - v).abs());
+    }
+    eprintln!("cavity Re=100 {n}x{n} Q2: max |u - Ghia| = {du:.4}, max |v - Ghia| = {dv:.4}, {} Picard iterations", r.picard_iterations);
+    (du, dv)
+}
+
+/// Lid-driven cavity at Re = 100 on 32 x 32 Q2 cells (65 x 65 velocity
+/// nodes): centreline velocities within 0.01 (1 % of the lid speed) of Ghia
+/// et al.'s 129 x 129 tables, whose own values are given to that order.
+#[test]
+fn lid_driven_cavity_re100_matches_ghia() {
+    let (du, dv) = cavity(32);
+    assert!(
+        du < 0.01 && dv < 0.01,
+        "deviation from Ghia: u {du}, v {dv}"
+    );
+}
