@@ -349,6 +349,8 @@ impl Transfer {
             }
         }
         self.rebuild(&current)?;
+        // Keep the displacement as given (X + d - X differs by round-off).
+        self.displacement.copy_from_slice(displacement);
         Ok(true)
     }
 

@@ -119,6 +119,7 @@ fn newton(kind: CellKind, coords: &[[f64; 3]], x: [f64; 3]) -> Option<[f64; 3]> 
             xi[d] += r[d] / kind.n_vertices() as f64;
         }
     }
+    let mut last = f64::INFINITY;
     for _ in 0..50 {
         shape(kind, xi, &mut n[..nn], &mut dn[..nn]);
         let mut res = x;
@@ -148,9 +149,12 @@ fn newton(kind: CellKind, coords: &[[f64; 3]], x: [f64; 3]) -> Option<[f64; 3]> 
         if !xi.iter().all(|v| v.is_finite() && v.abs() < 1e6) {
             return None;
         }
-        if big < 1e-14 {
+        // Converged, or stalled at round-off level (distorted cells with a
+        // poorly conditioned Jacobian cannot get below it).
+        if big < 1e-14 || (big < 1e-9 && big >= last) {
             return Some(xi);
         }
+        last = big;
     }
     None
 }
