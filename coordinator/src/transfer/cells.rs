@@ -9,6 +9,14 @@ use tfsi_mesh::{CellKind, Mesh};
 
 use super::TransferError;
 
+/// Extra quadrature degree for cells whose reference map is not affine:
+/// their basis functions are rational in x, so no rule is exact. Measured
+/// on Q1 quads with nodes perturbed by 20 % of h: max |chi - 1| on fully
+/// covered dofs is 4.7e-4 with +1, 6.5e-5 with +2, 3e-5 with +3, 4e-6
+/// with +5; +2 keeps the cost moderate (affine cells, e.g. structured
+/// grids, are exact).
+const NON_AFFINE_MARGIN: usize = 2;
+
 /// The basis living on one cell.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum Basis {
@@ -47,7 +55,7 @@ pub(crate) struct CellSet {
     /// Area or volume of each cell's polygon/polyhedron.
     pub measure: Vec<f64>,
     /// Polynomial degree of the basis on the intersection pieces (total
-    /// degree, plus one when the map is not affine).
+    /// degree, plus `NON_AFFINE_MARGIN` when the map is not affine).
     pub degree: Vec<usize>,
 }
 
@@ -139,7 +147,8 @@ impl CellSet {
                 } else {
                     dim * kind.degree()
                 };
-                let margin = usize::from(matches!(map, InverseMap::Newton { .. }));
+                let margin =
+                    NON_AFFINE_MARGIN * usize::from(matches!(map, InverseMap::Newton { .. }));
                 set.degree.push(total + margin);
                 set.maps.push(Some(map));
             } else {

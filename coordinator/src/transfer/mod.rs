@@ -22,7 +22,11 @@
 //!   inverse map of the vertices (curved P2 edges are replaced by chords;
 //!   hexahedron faces are taken planar, exact for affine hexahedra);
 //! - quadrature of degree `p_f + p_s` in total degree (tensor cells count
-//!   `dim · p`), plus one per cell whose map is not affine;
+//!   `dim · p`), plus two per cell whose map is not affine (bilinear quads,
+//!   trilinear hexes that are not parallelepipeds: their basis functions
+//!   are rational in x, so weights carry a quadrature error, below 1e-4
+//!   relative for 20 % distorted quads; B^T stays exactly conservative and
+//!   the consistent projection stays exact for linear fields);
 //! - a P2 (Tri6) nodal fluid space is rejected: its vertex functions
 //!   integrate to zero over a triangle, so lumped weights vanish even for
 //!   fully covered dofs and the penalty would switch off there;
