@@ -21,6 +21,7 @@
 //! ```
 //!
 //! Boundaries the config does not mention are no-slip walls and insulated.
+//! `periodic = ["left", "right"]` identifies two boundaries instead.
 
 use std::collections::BTreeMap;
 
@@ -189,6 +190,9 @@ pub struct FluidConfig {
     /// Conditions per boundary name (or numeric tag written as text).
     #[serde(default)]
     pub boundary: BTreeMap<String, BoundaryCondition>,
+    /// Periodic pair `[master, slave]`, e.g. `["left", "right"]`: the
+    /// slave's nodes are the master's translated (flow periodic in x).
+    pub periodic: Option<[String; 2]>,
 }
 
 impl FluidConfig {
@@ -219,6 +223,20 @@ impl FluidConfig {
         for (name, bc) in &self.boundary {
             bc.resolve()
                 .map_err(|e| format!("`boundary.{name}`: {e}"))?;
+        }
+        if let Some([m, s]) = &self.periodic {
+            if m == s {
+                return Err(format!(
+                    "`periodic` needs two different boundaries, got `{m}` twice"
+                ));
+            }
+            for b in [m, s] {
+                if self.boundary.contains_key(b) {
+                    return Err(format!(
+                        "boundary `{b}` is periodic; remove its `[boundary.{b}]` conditions"
+                    ));
+                }
+            }
         }
         Ok(())
     }

@@ -26,10 +26,12 @@
 pub mod config;
 pub mod error;
 pub mod obstacle;
+pub mod run;
 pub mod solver;
 pub mod space;
 pub mod system;
 
 pub use config::FluidConfig;
 pub use error::FluidError;
+pub use run::RunConfig;
 pub use solver::{FluidSolver, PenaltyData, Sample, StepReport};

@@ -33,7 +33,7 @@ impl ObstacleShape {
     }
 }
 
-/// Weights integral_{region} w_i dx per node: each cell touching the
+/// Weights integral_{region} w_i dx per mesh node: each cell touching the
 /// region's bounding box is split into `subdivisions`^2 sub-cells with a
 /// 3x3 Gauss rule each. Q2 functions change sign inside a cell, so a cell
 /// cut by the boundary can give a slightly negative integral for a node
@@ -41,12 +41,12 @@ impl ObstacleShape {
 pub fn region_weights(space: &Space, shape: &ObstacleShape, subdivisions: usize) -> Vec<f64> {
     let (lo, hi) = shape.bounds();
     let pts = &space.mesh.points;
-    let mut weight = vec![0.0; space.n_nodes];
+    let mut weight = vec![0.0; space.n_points()];
     let g = [-(0.6f64).sqrt(), 0.0, (0.6f64).sqrt()];
     let gw = [5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0];
     let s = subdivisions.max(1);
     let h = 2.0 / s as f64;
-    for c in &space.cells {
+    for c in &space.cell_nodes {
         let (mut clo, mut chi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for &v in &c[..4] {
             for d in 0..2 {
@@ -102,7 +102,7 @@ pub fn obstacle_penalty(
     temperature: Option<&Expr>,
     t: f64,
 ) -> PenaltyData {
-    let n = space.n_nodes;
+    let n = space.n_points();
     let mut vel = vec![0.0; 2 * n];
     let mut temp = vec![0.0; n];
     for (i, p) in space.mesh.points.iter().enumerate() {

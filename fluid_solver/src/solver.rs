@@ -177,7 +177,10 @@ pub struct FluidSolver {
     domain_area: f64,
     state: State,
     saved: Option<State>,
+    /// The last step's penalty data, per mesh node.
     penalty: PenaltyData,
+    out_velocity: Vec<f64>,
+    out_temperature: Vec<f64>,
 }
 
 impl FluidSolver {
@@ -186,8 +189,24 @@ impl FluidSolver {
     pub fn new(config: FluidConfig, mesh: &Mesh) -> Result<Self, FluidError> {
         config.validate().map_err(FluidError::Config)?;
         mesh.validate()?;
-        let space = Space::new(mesh)?;
-        let n = space.n_nodes;
+        let unknown = |name: &String, mesh: &Mesh| FluidError::UnknownBoundary {
+            name: name.clone(),
+            known: mesh.boundary_names.keys().cloned().collect(),
+        };
+        let mut periodic_tags = Vec::new();
+        if let Some(pair) = &config.periodic {
+            for name in pair {
+                periodic_tags.push(mesh.boundary_tag(name).map_err(|_| unknown(name, mesh))?);
+            }
+        }
+        let space = Space::new(
+            mesh,
+            config
+                .periodic
+                .as_ref()
+                .map(|[m, s]| (m.as_str(), s.as_str())),
+        )?;
+        let n = space.n_dofs;
         let np = space.n_pressure();
 
         // Conditions per facet tag.
@@ -197,17 +216,14 @@ impl FluidSolver {
             let tag = space
                 .mesh
                 .boundary_tag(name)
-                .map_err(|_| FluidError::UnknownBoundary {
-                    name: name.clone(),
-                    known: space.mesh.boundary_names.keys().cloned().collect(),
-                })?;
+                .map_err(|_| unknown(name, &space.mesh))?;
             let (v, t) = bc
                 .resolve()
                 .map_err(|e| FluidError::Config(format!("`boundary.{name}`: {e}")))?;
             by_tag.insert(tag, (name.clone(), v, t));
         }
         for (name, tag) in &space.mesh.boundary_names {
-            if !by_tag.contains_key(tag) {
+            if !by_tag.contains_key(tag) && !periodic_tags.contains(tag) {
                 tracing::info!(
                     "fluid boundary `{name}` is not in the config: no-slip wall, insulated"
                 );
@@ -225,7 +241,7 @@ impl FluidSolver {
             .facets
             .iter()
             .flat_map(|b| b.iter())
-            .filter(|(nodes, _)| nodes.len() == 3)
+            .filter(|(nodes, t)| nodes.len() == 3 && !periodic_tags.contains(t))
             .map(|(nodes, t)| ([nodes[0], nodes[1], nodes[2]], t))
             .collect();
         let mut expr_of: BTreeMap<(i32, usize), usize> = BTreeMap::new();
@@ -246,15 +262,17 @@ impl FluidSolver {
                             intern(tag, 1, &v[1], &mut exprs),
                         ];
                         for &node in &nodes {
+                            let d = space.dof_of_node[node];
                             for c in 0..2 {
-                                vel[c * n + node] = Some(Fixed::Expr(ids[c], node));
+                                vel[c * n + d] = Some(Fixed::Expr(ids[c], node));
                             }
                         }
                     }
                     (1, VelocityCondition::NoSlip) => {
                         for &node in &nodes {
+                            let d = space.dof_of_node[node];
                             for c in 0..2 {
-                                vel[c * n + node] = Some(Fixed::Zero);
+                                vel[c * n + d] = Some(Fixed::Zero);
                             }
                         }
                     }
@@ -266,7 +284,7 @@ impl FluidSolver {
                         Some(ThermalCondition::Temperature(e)) => {
                             let id = intern(tag, 2, e, &mut exprs);
                             for &node in &nodes {
-                                temp[node] = Some(Fixed::Expr(id, node));
+                                temp[space.dof_of_node[node]] = Some(Fixed::Expr(id, node));
                             }
                         }
                         Some(ThermalCondition::HeatFlux(e)) => {
@@ -368,11 +386,12 @@ impl FluidSolver {
         let initial_time = 0.0;
         let mut velocity = vec![0.0; 2 * n];
         let mut temperature = vec![0.0; n];
-        for (i, p) in space.mesh.points.iter().enumerate() {
+        for i in 0..n {
+            let p = space.dof_point(i);
             for c in 0..2 {
-                velocity[2 * i + c] = config.initial.velocity[c].eval(*p, initial_time);
+                velocity[2 * i + c] = config.initial.velocity[c].eval(p, initial_time);
             }
-            temperature[i] = config.initial.temperature.eval(*p, initial_time);
+            temperature[i] = config.initial.temperature.eval(p, initial_time);
         }
         let state = State {
             step: 0,
@@ -384,8 +403,8 @@ impl FluidSolver {
             temperature,
             dt_old: None,
         };
-        let penalty = PenaltyData::none(n);
-        Ok(FluidSolver {
+        let penalty = PenaltyData::none(space.n_points());
+        let mut solver = FluidSolver {
             config,
             space,
             mass,
@@ -402,7 +421,50 @@ impl FluidSolver {
             state,
             saved: None,
             penalty,
-        })
+            out_velocity: Vec::new(),
+            out_temperature: Vec::new(),
+        };
+        solver.refresh_outputs();
+        Ok(solver)
+    }
+
+    /// Per-node copies of the per-dof state (they differ only on periodic
+    /// boundaries).
+    fn refresh_outputs(&mut self) {
+        self.out_velocity = self.space.expand(&self.state.velocity, 2);
+        self.out_temperature = self.space.expand(&self.state.temperature, 1);
+    }
+
+    /// Penalty data per node reduced to dofs: weights add up, targets are
+    /// weight-averaged (a periodic dof has two nodes).
+    fn penalty_on_dofs(&self, p: &PenaltyData) -> PenaltyData {
+        let s = &self.space;
+        if s.n_dofs == s.n_points() {
+            return p.clone();
+        }
+        let n = s.n_dofs;
+        let mut out = PenaltyData {
+            weight: vec![0.0; n],
+            velocity: vec![0.0; 2 * n],
+            temperature: vec![0.0; n],
+            thermal: p.thermal,
+        };
+        for (i, &d) in s.dof_of_node.iter().enumerate() {
+            let w = p.weight[i];
+            out.weight[d] += w;
+            out.velocity[2 * d] += w * p.velocity[2 * i];
+            out.velocity[2 * d + 1] += w * p.velocity[2 * i + 1];
+            out.temperature[d] += w * p.temperature[i];
+        }
+        for d in 0..n {
+            let w = out.weight[d];
+            if w > 0.0 {
+                out.velocity[2 * d] /= w;
+                out.velocity[2 * d + 1] /= w;
+                out.temperature[d] /= w;
+            }
+        }
+        out
     }
 
     /// The Quad9 mesh whose nodes carry velocity and temperature (what the
@@ -419,8 +481,10 @@ impl FluidSolver {
         &self.config
     }
 
+    /// Number of velocity/temperature nodes (mesh points of
+    /// `velocity_nodes()`): the length of the per-node arrays.
     pub fn n_nodes(&self) -> usize {
-        self.space.n_nodes
+        self.space.n_points()
     }
 
     /// Unknowns of the momentum-continuity system (free ones).
@@ -443,7 +507,7 @@ impl FluidSolver {
 
     /// Interleaved nodal velocity [u0x, u0y, u1x, ...].
     pub fn velocity(&self) -> &[f64] {
-        &self.state.velocity
+        &self.out_velocity
     }
 
     /// Pressure at the vertices (`space().pressure_nodes` order).
@@ -452,13 +516,13 @@ impl FluidSolver {
     }
 
     pub fn temperature(&self) -> &[f64] {
-        &self.state.temperature
+        &self.out_temperature
     }
 
     /// Overwrite the nodal velocity and temperature (initial data from a
     /// coupling partner or a restart). The history is reset to these values.
     pub fn set_fields(&mut self, velocity: &[f64], temperature: &[f64]) -> Result<(), FluidError> {
-        let n = self.space.n_nodes;
+        let n = self.space.n_points();
         if velocity.len() != 2 * n || temperature.len() != n {
             return Err(FluidError::Config(format!(
                 "set_fields: expected {} velocity and {n} temperature values, got {} and {}",
@@ -467,20 +531,29 @@ impl FluidSolver {
                 temperature.len()
             )));
         }
-        self.state.velocity = velocity.to_vec();
-        self.state.velocity_old = velocity.to_vec();
-        self.state.temperature = temperature.to_vec();
-        self.state.temperature_old = temperature.to_vec();
+        let s = &self.space;
+        let v: Vec<f64> = (0..s.n_dofs)
+            .flat_map(|d| {
+                let i = s.node_of_dof[d];
+                [velocity[2 * i], velocity[2 * i + 1]]
+            })
+            .collect();
+        let t: Vec<f64> = s.node_of_dof.iter().map(|&i| temperature[i]).collect();
+        self.state.velocity_old = v.clone();
+        self.state.velocity = v;
+        self.state.temperature_old = t.clone();
+        self.state.temperature = t;
         self.state.dt_old = None;
+        self.refresh_outputs();
         Ok(())
     }
 
     /// Pressure interpolated to every node (bilinear inside each cell).
     pub fn pressure_at_nodes(&self) -> Vec<f64> {
         let s = &self.space;
-        let mut out = vec![0.0; s.n_nodes];
-        for c in &s.cells {
-            let pv: Vec<f64> = c[..4]
+        let mut out = vec![0.0; s.n_points()];
+        for (c, d) in s.cell_nodes.iter().zip(&s.cells) {
+            let pv: Vec<f64> = d[..4]
                 .iter()
                 .map(|&v| self.state.pressure[s.pressure_index[v]])
                 .collect();
@@ -501,6 +574,7 @@ impl FluidSolver {
     /// Go back to the last checkpoint.
     pub fn restore(&mut self) -> Result<(), FluidError> {
         self.state = self.saved.clone().ok_or(FluidError::NoCheckpoint)?;
+        self.refresh_outputs();
         Ok(())
     }
 
@@ -514,7 +588,7 @@ impl FluidSolver {
         self.penalty
             .weight
             .iter()
-            .zip(&self.space.node_integral)
+            .zip(&self.space.point_integral)
             .map(|(w, m)| w / m)
             .collect()
     }
@@ -524,12 +598,12 @@ impl FluidSolver {
     pub fn penalty_force_density(&self) -> Vec<f64> {
         let rho = self.config.material.density;
         let eps = self.config.penalty_relaxation_time;
-        let mut f = vec![0.0; 2 * self.space.n_nodes];
+        let mut f = vec![0.0; 2 * self.space.n_points()];
         for (i, &w) in self.penalty.weight.iter().enumerate() {
             if w > 0.0 {
                 for c in 0..2 {
                     f[2 * i + c] = rho
-                        * (self.state.velocity[2 * i + c] - self.penalty.velocity[2 * i + c])
+                        * (self.out_velocity[2 * i + c] - self.penalty.velocity[2 * i + c])
                         / eps;
                 }
             }
@@ -550,7 +624,7 @@ impl FluidSolver {
                 if w > 0.0 && self.penalty.thermal {
                     m.density
                         * m.specific_heat
-                        * (self.state.temperature[i] - self.penalty.temperature[i])
+                        * (self.out_temperature[i] - self.penalty.temperature[i])
                         / eps
                 } else {
                     0.0
@@ -643,9 +717,9 @@ impl FluidSolver {
         let f = self.penalty_force_density();
         let q = self.penalty_heat_density();
         let fields = [
-            Field::point("velocity", 2, &self.state.velocity),
+            Field::point("velocity", 2, &self.out_velocity),
             Field::point("pressure", 1, &p),
-            Field::point("temperature", 1, &self.state.temperature),
+            Field::point("temperature", 1, &self.out_temperature),
             Field::point("solid_fraction", 1, &chi),
             Field::point("penalty_force_density", 2, &f),
             Field::point("penalty_heat_density", 1, &q),
@@ -670,8 +744,9 @@ impl FluidSolver {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(FluidError::TimeStep(dt));
         }
-        let n = self.space.n_nodes;
-        penalty.check(n)?;
+        penalty.check(self.space.n_points())?;
+        let node_penalty = penalty;
+        let penalty = &self.penalty_on_dofs(node_penalty);
         let step = self.state.step + 1;
         let t_new = self.state.time + dt;
         let scheme = self.config.time.scheme;
@@ -740,7 +815,8 @@ impl FluidSolver {
         self.state.time = t_new;
         self.state.step = step;
         self.state.dt_old = Some(dt);
-        self.penalty = penalty.clone();
+        self.penalty = node_penalty.clone();
+        self.refresh_outputs();
         report.total_seconds = start.elapsed().as_secs_f64();
         Ok(report)
     }
@@ -759,7 +835,7 @@ impl FluidSolver {
         report: &mut StepReport,
     ) -> Result<(Vec<f64>, Vec<f64>, usize, f64), FluidError> {
         let s = &self.space;
-        let n = s.n_nodes;
+        let n = s.n_dofs;
         let np = s.n_pressure();
         let mat = &self.config.material;
         let rho = mat.density;
@@ -872,14 +948,20 @@ impl FluidSolver {
             })?;
             report.factor_seconds += t1.elapsed().as_secs_f64();
             let t2 = Instant::now();
-            let mut sol = rhs;
-            lu.solve_in_place(&mut sol);
+            // Defect correction x += A^-1 (b - A x) rather than x = A^-1 b:
+            // the same Picard step, but the correction is small, so round-off
+            // scales with the residual and not with the penalty rows (1/eps
+            // larger than the rest), which would otherwise pollute the
+            // channel velocity (and, through rho c v dT/dy, the temperature).
+            let mut delta = r;
+            lu.solve_in_place(&mut delta);
             report.solve_seconds += t2.elapsed().as_secs_f64();
-            if let Some(k) = sol.iter().position(|v| !v.is_finite()) {
+            if let Some(k) = delta.iter().position(|v| !v.is_finite()) {
                 let d = sys.free[k];
                 let field = if d < 2 * n { "velocity" } else { "pressure" };
                 return Err(fail(field, "is not finite after the linear solve".into()));
             }
+            let sol: Vec<f64> = x_free.iter().zip(&delta).map(|(a, b)| a + b).collect();
             sys.expand(&sol, g, &mut x);
         }
         unreachable!("the loop returns at it == max_it")
@@ -954,7 +1036,7 @@ impl FluidSolver {
     ) -> Result<Vec<f64>, FluidError> {
         let s = &self.space;
         let r = &s.reference;
-        let n = s.n_nodes;
+        let n = s.n_dofs;
         let mat = &self.config.material;
         let rc = mat.density * mat.specific_heat;
         let k_cond = mat.conductivity;
@@ -1061,7 +1143,7 @@ impl FluidSolver {
                 let ds = (t[0] * t[0] + t[1] * t[1]).sqrt();
                 let qv = self.exprs[e].eval(x, t_new);
                 for a in 0..3 {
-                    b[nodes[a]] += w * ds * qv * nv[a];
+                    b[s.dof_of_node[nodes[a]]] += w * ds * qv * nv[a];
                 }
             }
         }
@@ -1081,14 +1163,22 @@ impl FluidSolver {
         };
         let sys = &self.energy;
         let values = sys.values(&blocks);
-        let mut rhs = sys.reduced_rhs(&blocks, &b, &g);
+        let rhs = sys.reduced_rhs(&blocks, &b, &g);
         let lu = sys.factor(&values).map_err(|reason| FluidError::Solve {
             step,
             time: t_new,
             field: "energy",
             reason,
         })?;
-        lu.solve_in_place(&mut rhs);
+        let mut sol = rhs.clone();
+        lu.solve_in_place(&mut sol);
+        // One step of iterative refinement: the penalty rows are 1/eps
+        // larger than the conduction rows, and refinement brings each row's
+        // residual down to its own scale.
+        let mut delta = sys.residual(&values, &rhs, &sol);
+        lu.solve_in_place(&mut delta);
+        sol.iter_mut().zip(&delta).for_each(|(x, d)| *x += d);
+        let rhs = sol;
         if rhs.iter().any(|v| !v.is_finite()) {
             return Err(FluidError::Diverged {
                 step,
@@ -1107,7 +1197,7 @@ impl FluidSolver {
 /// column storage works for rows too).
 fn pattern_mul(s: &Space, values: &[f64], x: &[f64]) -> Vec<f64> {
     let p = &s.pattern;
-    (0..s.n_nodes)
+    (0..s.n_dofs)
         .into_par_iter()
         .map(|i| {
             (p.col_ptr[i]..p.col_ptr[i + 1])

@@ -156,15 +156,27 @@ fn gauss3() -> ([f64; 3], [f64; 3]) {
 }
 
 /// The discrete spaces on one quadrilateral mesh.
+///
+/// Unknowns live on "dofs": the Quad9 nodes, with the nodes of a periodic
+/// boundary merged into their images on the opposite boundary. Without
+/// periodicity dof i is node i.
 #[derive(Debug, Clone)]
 pub struct Space {
     /// The Quad9 mesh whose nodes carry velocity and temperature.
     pub mesh: Mesh,
+    /// Mesh nodes of each cell (geometry).
+    pub cell_nodes: Vec<[usize; 9]>,
+    /// Dofs of each cell (unknowns).
     pub cells: Vec<[usize; 9]>,
-    pub n_nodes: usize,
-    /// Pressure index of each node (`usize::MAX` for non-vertex nodes).
+    /// Number of velocity/temperature dofs (per component).
+    pub n_dofs: usize,
+    /// Dof of each mesh node.
+    pub dof_of_node: Vec<usize>,
+    /// A mesh node of each dof (its coordinates are the dof's).
+    pub node_of_dof: Vec<usize>,
+    /// Pressure index of each dof (`usize::MAX` for non-vertex dofs).
     pub pressure_index: Vec<usize>,
-    /// The node of each pressure unknown.
+    /// The dof of each pressure unknown.
     pub pressure_nodes: Vec<usize>,
     pub pattern: Pattern,
     /// Pattern position of (row `cells[c][a]`, column `cells[c][b]`) at `[c][a * 9 + b]`.
@@ -173,13 +185,17 @@ pub struct Space {
     pub transpose: Vec<usize>,
     pub geometry: Vec<CellGeometry>,
     pub reference: Reference,
-    /// Integral of each Q2 basis function over the domain (> 0 on Q2).
+    /// Integral of each dof's Q2 basis function over the domain (> 0 on Q2).
     pub node_integral: Vec<f64>,
+    /// Integral over the domain of each mesh node's basis function (the two
+    /// halves of a periodic dof counted separately).
+    pub point_integral: Vec<f64>,
 }
 
 impl Space {
-    /// Build from a mesh of Quad4 or Quad9 cells.
-    pub fn new(mesh: &Mesh) -> Result<Space, FluidError> {
+    /// Build from a mesh of Quad4 or Quad9 cells; `periodic` = (master,
+    /// slave) boundary names whose nodes are identified by a translation.
+    pub fn new(mesh: &Mesh, periodic: Option<(&str, &str)>) -> Result<Space, FluidError> {
         if mesh.dim != 2 {
             return Err(FluidError::UnsupportedMesh(format!(
                 "the built-in fluid solver is 2D; the mesh is {}D",
@@ -199,22 +215,45 @@ impl Space {
             return Err(FluidError::UnsupportedMesh("the mesh has no cells".into()));
         }
         let quadratic = mesh.to_quadratic()?;
-        let cells: Vec<[usize; 9]> = quadratic
+        let cell_nodes: Vec<[usize; 9]> = quadratic
             .cells
             .iter()
             .flat_map(|b| b.connectivity.chunks_exact(9))
             .map(|c| c.try_into().expect("Quad9 cells have nine nodes"))
             .collect();
-        let n_nodes = quadratic.n_points();
+        let n_points = quadratic.n_points();
 
-        // Pressure on the vertices, numbered in node order.
-        let mut is_vertex = vec![false; n_nodes];
+        // Periodic images: slave node -> master node, then compact numbering.
+        let mut image: Vec<usize> = (0..n_points).collect();
+        if let Some((master, slave)) = periodic {
+            let m = quadratic.boundary_nodes(master)?;
+            let sl = quadratic.boundary_nodes(slave)?;
+            periodic_images(&quadratic, master, &m, slave, &sl, &mut image)?;
+        }
+        let mut dof_of_node = vec![usize::MAX; n_points];
+        let mut node_of_dof = Vec::new();
+        for i in 0..n_points {
+            let root = image[i];
+            if dof_of_node[root] == usize::MAX {
+                dof_of_node[root] = node_of_dof.len();
+                node_of_dof.push(root);
+            }
+            dof_of_node[i] = dof_of_node[root];
+        }
+        let n_dofs = node_of_dof.len();
+        let cells: Vec<[usize; 9]> = cell_nodes
+            .iter()
+            .map(|c| c.map(|v| dof_of_node[v]))
+            .collect();
+
+        // Pressure on the vertices, numbered in dof order.
+        let mut is_vertex = vec![false; n_dofs];
         for c in &cells {
             for &v in &c[..4] {
                 is_vertex[v] = true;
             }
         }
-        let mut pressure_index = vec![usize::MAX; n_nodes];
+        let mut pressure_index = vec![usize::MAX; n_dofs];
         let mut pressure_nodes = Vec::new();
         for (i, &v) in is_vertex.iter().enumerate() {
             if v {
@@ -223,7 +262,7 @@ impl Space {
             }
         }
 
-        let pattern = build_pattern(n_nodes, &cells);
+        let pattern = build_pattern(n_dofs, &cells);
         let cell_positions: Vec<[usize; 81]> = cells
             .par_iter()
             .map(|c| {
@@ -239,7 +278,7 @@ impl Space {
             })
             .collect();
         let mut transpose = vec![0usize; pattern.nnz()];
-        for col in 0..n_nodes {
+        for col in 0..n_dofs {
             for k in pattern.col_ptr[col]..pattern.col_ptr[col + 1] {
                 let row = pattern.row_idx[k];
                 transpose[k] = pattern
@@ -249,7 +288,7 @@ impl Space {
         }
 
         let reference = Reference::new();
-        let geometry: Vec<Result<CellGeometry, FluidError>> = cells
+        let geometry: Vec<Result<CellGeometry, FluidError>> = cell_nodes
             .par_iter()
             .enumerate()
             .map(|(ci, c)| {
@@ -262,19 +301,26 @@ impl Space {
             .collect();
         let geometry: Vec<CellGeometry> = geometry.into_iter().collect::<Result<_, _>>()?;
 
-        let mut node_integral = vec![0.0; n_nodes];
-        for (c, g) in cells.iter().zip(&geometry) {
+        let mut point_integral = vec![0.0; n_points];
+        for (c, g) in cell_nodes.iter().zip(&geometry) {
             for q in 0..NQ {
                 for a in 0..9 {
-                    node_integral[c[a]] += reference.shape[q][a] * g.jxw[q];
+                    point_integral[c[a]] += reference.shape[q][a] * g.jxw[q];
                 }
             }
+        }
+        let mut node_integral = vec![0.0; n_dofs];
+        for (i, w) in point_integral.iter().enumerate() {
+            node_integral[dof_of_node[i]] += w;
         }
 
         Ok(Space {
             mesh: quadratic,
+            cell_nodes,
             cells,
-            n_nodes,
+            n_dofs,
+            dof_of_node,
+            node_of_dof,
             pressure_index,
             pressure_nodes,
             pattern,
@@ -283,7 +329,27 @@ impl Space {
             geometry,
             reference,
             node_integral,
+            point_integral,
         })
+    }
+
+    pub fn n_points(&self) -> usize {
+        self.mesh.n_points()
+    }
+
+    /// Coordinates of a dof.
+    pub fn dof_point(&self, dof: usize) -> [f64; 3] {
+        self.mesh.points[self.node_of_dof[dof]]
+    }
+
+    /// Per-dof values (stride components) expanded to every mesh node.
+    pub fn expand(&self, dof_values: &[f64], stride: usize) -> Vec<f64> {
+        let mut out = vec![0.0; self.n_points() * stride];
+        for (i, &d) in self.dof_of_node.iter().enumerate() {
+            out[i * stride..(i + 1) * stride]
+                .copy_from_slice(&dof_values[d * stride..(d + 1) * stride]);
+        }
+        out
     }
 
     pub fn n_pressure(&self) -> usize {
@@ -305,7 +371,7 @@ impl Space {
     /// Find the cell containing `p` and the reference coordinates there.
     pub fn locate(&self, p: [f64; 2]) -> Option<(usize, [f64; 2])> {
         let pts = &self.mesh.points;
-        for (ci, c) in self.cells.iter().enumerate() {
+        for (ci, c) in self.cell_nodes.iter().enumerate() {
             let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
             for &v in &c[..4] {
                 for d in 0..2 {
@@ -356,6 +422,55 @@ impl Space {
         }
         None
     }
+}
+
+/// Match every slave boundary node with the master node it maps to under
+/// the translation between the two boundaries (their lowest corners).
+fn periodic_images(
+    mesh: &Mesh,
+    master: &str,
+    m: &[usize],
+    slave: &str,
+    sl: &[usize],
+    image: &mut [usize],
+) -> Result<(), FluidError> {
+    let corner = |nodes: &[usize]| {
+        let mut lo = [f64::INFINITY; 2];
+        for &v in nodes {
+            lo[0] = lo[0].min(mesh.points[v][0]);
+            lo[1] = lo[1].min(mesh.points[v][1]);
+        }
+        lo
+    };
+    let (cm, cs) = (corner(m), corner(sl));
+    let shift = [cs[0] - cm[0], cs[1] - cm[1]];
+    let (lo, hi) = mesh.bounding_box();
+    let tol = 1e-8 * ((hi[0] - lo[0]) + (hi[1] - lo[1]));
+    if m.len() != sl.len() {
+        return Err(FluidError::Config(format!(
+            "periodic boundaries `{master}` and `{slave}` have {} and {} nodes: they must match node for node",
+            m.len(),
+            sl.len()
+        )));
+    }
+    for &s in sl {
+        let target = [mesh.points[s][0] - shift[0], mesh.points[s][1] - shift[1]];
+        let found = m.iter().copied().find(|&v| {
+            (mesh.points[v][0] - target[0]).abs() < tol
+                && (mesh.points[v][1] - target[1]).abs() < tol
+        });
+        match found {
+            Some(v) if v != s => image[s] = image[v],
+            Some(_) => {}
+            None => {
+                return Err(FluidError::Config(format!(
+                    "periodic boundary `{slave}`: node at ({:.6}, {:.6}) has no image on `{master}` (shift {shift:?})",
+                    mesh.points[s][0], mesh.points[s][1]
+                )))
+            }
+        }
+    }
+    Ok(())
 }
 
 fn build_pattern(n: usize, cells: &[[usize; 9]]) -> Pattern {
@@ -484,7 +599,7 @@ mod tests {
     #[test]
     fn integrals_gradients_and_laplacians_are_exact_on_quadratics() {
         let mesh = rectangle([0.0, 0.0], [2.0, 1.0], 3, 2, Shape::Quad).unwrap();
-        let s = Space::new(&mesh).unwrap();
+        let s = Space::new(&mesh, None).unwrap();
         let total: f64 = s.node_integral.iter().sum();
         assert!((total - 2.0).abs() < 1e-13);
         assert!(s.node_integral.iter().all(|&w| w > 0.0));
@@ -518,7 +633,7 @@ mod tests {
     #[test]
     fn triangles_are_rejected_with_the_reason() {
         let mesh = rectangle([0.0, 0.0], [1.0, 1.0], 2, 2, Shape::Triangle).unwrap();
-        let e = Space::new(&mesh).unwrap_err().to_string();
+        let e = Space::new(&mesh, None).unwrap_err().to_string();
         assert!(e.contains("tri3") && e.contains("quadrilaterals"), "{e}");
     }
 }

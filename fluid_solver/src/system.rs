@@ -204,7 +204,7 @@ impl Factored {
 /// Columns of the momentum-continuity matrix over the unknowns
 /// [u_x (nodes), u_y (nodes), p (vertices)].
 pub fn momentum_columns(space: &Space) -> Vec<Vec<(usize, Source)>> {
-    let n = space.n_nodes;
+    let n = space.n_dofs;
     let np = space.n_pressure();
     let pat = &space.pattern;
     let mut cols = Vec::with_capacity(2 * n + np);
@@ -262,7 +262,7 @@ pub fn momentum_columns(space: &Space) -> Vec<Vec<(usize, Source)>> {
 /// Columns of a scalar (temperature) matrix over the nodes.
 pub fn scalar_columns(space: &Space) -> Vec<Vec<(usize, Source)>> {
     let pat = &space.pattern;
-    (0..space.n_nodes)
+    (0..space.n_dofs)
         .map(|j| {
             (pat.col_ptr[j]..pat.col_ptr[j + 1])
                 .map(|k| {

@@ -1,0 +1,241 @@
+//! Energy equation and penalty against the paper's benchmarks 3.1 and 3.2
+//! and an analytic advection-diffusion solution.
+
+mod common;
+use common::*;
+use tfsi_fluid::config::ObstacleShape;
+use tfsi_fluid::obstacle::region_weights;
+use tfsi_fluid::{FluidSolver, PenaltyData};
+use tfsi_mesh::Expr;
+
+const H: f64 = 0.05;
+const U: f64 = 0.05;
+
+/// Benchmark 3.1 (DESIGN §10): channel of height h below a plate of
+/// thickness h moving at U and held at 283 K; the plate is a penalised
+/// region of the fluid grid, the flow periodic in x. (With open, insulated
+/// ends the steady energy problem at this Péclet number, about 1e5, is
+/// nearly singular: the inflow profile is free, and the discrete solution
+/// drifts by tenths of a kelvin.) Returns max nodal errors in the channel
+/// (velocity, temperature) and the plate's mean velocity error.
+fn couette(eps: f64, ny: usize) -> (f64, f64, f64) {
+    let cfg = format!(
+        r#"
+        penalty_relaxation_time = {eps}
+        periodic = ["left", "right"]
+        [material]
+        density = 1000.0
+        viscosity = 1.0
+        specific_heat = 4200.0
+        conductivity = 0.1
+        [time]
+        scheme = "steady"
+        [boundary.bottom]
+        no_slip = true
+        temperature = 273
+        [boundary.top]
+        velocity = [{U}, 0]
+        temperature = 283
+        "#
+    );
+    let mut f = solver(&cfg, [0.0, 0.0], [0.1, 2.0 * H], 2, ny);
+    // The plate is longer than the grid, so the overlap stays a strip.
+    let plate = ObstacleShape::Box {
+        lower: [-1.0, H],
+        upper: [1.0, 3.0 * H],
+    };
+    let w = region_weights(f.space(), &plate, 8);
+    let n = f.n_nodes();
+    let mut vel = vec![0.0; 2 * n];
+    for i in 0..n {
+        vel[2 * i] = U;
+    }
+    let pen = PenaltyData::new(w.clone(), vel, vec![283.0; n]);
+    f.advance(1.0, &pen).unwrap();
+    let (mu, k) = (1.0, 0.1);
+    let (mut eu, mut et, mut plate_err, mut n_plate) = (0.0f64, 0.0f64, 0.0, 0);
+    for (i, p) in f.velocity_nodes().points.iter().enumerate() {
+        let y = p[1];
+        if y <= H + 1e-12 {
+            let s = y / H;
+            let t = 273.0 + 10.0 * s + mu * U * U / (2.0 * k) * s * (1.0 - s);
+            eu = eu.max((f.velocity()[2 * i] - U * s).abs());
+            et = et.max((f.temperature()[i] - t).abs());
+        } else if w[i] >= f.space().point_integral[i] * (1.0 - 1e-12) {
+            plate_err += (f.velocity()[2 * i] - U).abs();
+            n_plate += 1;
+        }
+    }
+    (eu, et, plate_err / n_plate as f64)
+}
+
+/// With the interface on cell edges the channel solution (linear velocity,
+/// quadratic temperature) lies in Q2, so what is left is the penalty error:
+/// the plate's slip, which falls linearly with eps. The temperature error
+/// stays at 1e-6..2e-5 K (a spurious circulation of ~1e-10 m/s times
+/// rho c dT/dy ~ 1e9): well below the 0.0125 K viscous-heating bump it must
+/// resolve, but not monotone in eps, so only its size is asserted.
+#[test]
+fn couette_with_penalised_plate_converges_in_eps() {
+    let mut prev: Option<f64> = None;
+    for eps in [1e-4, 1e-5, 1e-6] {
+        let (eu, et, ep) = couette(eps, 8);
+        eprintln!("couette 2x8 cells, eps = {eps:e}: max |u - U y/h| = {eu:.3e} m/s, max |T - T_exact| = {et:.3e} K, plate |u - U| = {ep:.3e}");
+        if let Some(pu) = prev {
+            let ru = (pu / eu).log10();
+            eprintln!("  velocity error rate per decade of eps: {ru:.2}");
+            assert!(ru > 0.95, "velocity rate {ru}");
+        }
+        assert!(et < 5e-5, "temperature error {et} K at eps = {eps}");
+        prev = Some(eu);
+    }
+    let (eu, _, _) = couette(1e-6, 8);
+    assert!(eu < 1e-5 * U, "{eu}");
+}
+
+/// With the interface inside cells (odd cell count) the kink of the
+/// solution is not in the space: the error is a discretisation error that
+/// falls with h.
+#[test]
+fn couette_with_plate_interface_inside_cells_converges_in_h() {
+    let mut prev: Option<(f64, f64)> = None;
+    for ny in [5, 11, 23] {
+        let (eu, et, _) = couette(1e-6, ny);
+        eprintln!("couette interface inside cells, 2x{ny}: max |u - U y/h| = {eu:.3e}, max |T - T_exact| = {et:.3e}");
+        if let Some((pu, pt)) = prev {
+            // h roughly halves (5 -> 11 -> 23 cells).
+            eprintln!(
+                "  ratio: velocity {:.2}, temperature {:.2}",
+                pu / eu,
+                pt / et
+            );
+            assert!(pu / eu > 1.8 && pt / et > 1.8, "{pu} {eu} {pt} {et}");
+        }
+        prev = Some((eu, et));
+    }
+}
+
+/// Benchmark 3.2: fluid at rest over two 0.1 m squares, T = 300 K left,
+/// 310 K right; the right square is penalised towards the solid's line
+/// T_s = 1.32 x + 309.736. Series conduction with k_f = 0.6, k_s = 45 gives
+/// T_f = 98.68 x + 300 on the left square (the paper reports an L-inf error
+/// of about 1e-5).
+#[test]
+fn two_block_conduction_reproduces_the_paper_lines() {
+    let cfg = r#"
+        [material]
+        density = 1000.0
+        viscosity = 1e-3
+        specific_heat = 4200.0
+        conductivity = 0.6
+        [time]
+        scheme = "steady"
+        [boundary.left]
+        temperature = 300
+        [boundary.right]
+        temperature = 310
+        "#;
+    let mut f = solver(cfg, [0.0, 0.0], [0.2, 0.1], 10, 4);
+    let solid = ObstacleShape::Box {
+        lower: [0.1, -1.0],
+        upper: [1.0, 1.0],
+    };
+    let w = region_weights(f.space(), &solid, 8);
+    let ts = Expr::parse("1.32 * x + 309.736").unwrap();
+    let pen = tfsi_fluid::obstacle::obstacle_penalty(
+        f.space(),
+        &w,
+        &[Expr::constant(0.0), Expr::constant(0.0)],
+        Some(&ts),
+        0.0,
+    );
+    f.advance(1.0, &pen).unwrap();
+    let mut err: f64 = 0.0;
+    for (i, p) in f.velocity_nodes().points.iter().enumerate() {
+        if p[0] <= 0.1 + 1e-12 {
+            err = err.max((f.temperature()[i] - (98.68 * p[0] + 300.0)).abs());
+        }
+    }
+    let umax = f.velocity().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    eprintln!("two blocks: L-inf error on the fluid block {err:.3e} K, max |u| = {umax:.1e}");
+    assert!(err < 1e-5, "L-inf error {err}");
+    assert!(
+        umax < 1e-12,
+        "the fluid must stay at rest, max |u| = {umax}"
+    );
+}
+
+/// Uniform flow U through a channel (walls moving with the flow), T = 0 at
+/// the inlet and 1 at the outlet: T = (e^{Pe x / L} - 1) / (e^{Pe} - 1).
+fn advection_diffusion(nx: usize, peclet: f64, supg: bool) -> (FluidSolver, f64) {
+    let (rho, c, u, l) = (1.0, 1.0, 1.0, 1.0);
+    let k = rho * c * u * l / peclet;
+    let cfg = format!(
+        r#"
+        [material]
+        density = {rho}
+        viscosity = 1.0
+        specific_heat = {c}
+        conductivity = {k}
+        [solver]
+        supg = {supg}
+        viscous_dissipation = false
+        [time]
+        scheme = "steady"
+        [boundary.left]
+        velocity = [{u}, 0]
+        temperature = 0
+        [boundary.right]
+        outflow = true
+        temperature = 1
+        [boundary.bottom]
+        velocity = [{u}, 0]
+        [boundary.top]
+        velocity = [{u}, 0]
+        "#
+    );
+    let mut f = solver(&cfg, [0.0, 0.0], [l, 0.25], nx, 1);
+    f.advance(1.0, &PenaltyData::none(f.n_nodes())).unwrap();
+    let err = f.temperature_l2_error(|x| ((peclet * x[0]).exp_m1()) / peclet.exp_m1());
+    (f, err)
+}
+
+#[test]
+fn advection_diffusion_matches_the_exponential_profile() {
+    for supg in [false, true] {
+        let errs: Vec<f64> = [8, 16, 32]
+            .iter()
+            .map(|&n| advection_diffusion(n, 20.0, supg).1)
+            .collect();
+        let r = rate(errs[1], errs[2]);
+        eprintln!("advection-diffusion Pe = 20, supg = {supg}: L2 errors {errs:?}, rate {r:.2}");
+        assert!(r > 2.7, "rate {r}");
+        assert!(errs[2] < 1e-4);
+    }
+}
+
+/// At Pe = 1e4 on 10 cells the outlet layer is unresolved: Galerkin
+/// oscillates through the whole channel, SUPG stays within a few percent of
+/// [0, 1] and is 0 upstream, as the exact solution is.
+#[test]
+fn supg_keeps_high_peclet_solution_bounded() {
+    let range = |f: &FluidSolver| {
+        let t = f.temperature();
+        (
+            t.iter().cloned().fold(f64::INFINITY, f64::min),
+            t.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        )
+    };
+    let (fs, _) = advection_diffusion(10, 1e4, true);
+    let (fg, _) = advection_diffusion(10, 1e4, false);
+    let (smin, smax) = range(&fs);
+    let (gmin, gmax) = range(&fg);
+    let mid = fs.sample([0.5, 0.1]).unwrap().temperature;
+    eprintln!("Pe = 1e4: SUPG range [{smin:.3}, {smax:.3}], T(0.5) = {mid:.2e}; Galerkin range [{gmin:.3}, {gmax:.3}]");
+    assert!(smin > -0.05 && smax < 1.05, "SUPG range {smin} {smax}");
+    assert!(mid.abs() < 1e-3, "upstream value {mid}");
+    assert!(
+        gmin < -0.2 || gmax > 1.2,
+        "Galerkin was expected to oscillate: {gmin} {gmax}"
+    );
+}
