@@ -628,14 +628,28 @@ fn orient_facets_outward(mesh: &mut Mesh) {
         k.sort_unstable();
         k
     };
+    // Only faces that match a file facet are collected (there are far
+    // fewer facets than cell faces).
     let mut faces: HashMap<[usize; 4], (Vec<usize>, u32)> = HashMap::new();
+    for b in &mesh.facets {
+        let (nn, nv) = (b.kind.n_nodes(), b.kind.n_vertices());
+        for f in b.connectivity.chunks_exact(nn) {
+            faces.insert(key(f, nv), (Vec::new(), 0));
+        }
+    }
     for (_, kind, nodes, _) in mesh.iter_cells() {
         for (fi, f) in kind.facets().iter().enumerate() {
-            let fnodes = facet_nodes(kind, nodes, fi);
-            faces
-                .entry(key(&fnodes, f.len()))
-                .or_insert_with(|| (fnodes, 0))
-                .1 += 1;
+            let mut k = [usize::MAX; 4];
+            for (slot, &l) in k.iter_mut().zip(f.iter()) {
+                *slot = nodes[l];
+            }
+            k[..f.len()].sort_unstable();
+            if let Some(entry) = faces.get_mut(&k) {
+                if entry.1 == 0 {
+                    entry.0 = facet_nodes(kind, nodes, fi);
+                }
+                entry.1 += 1;
+            }
         }
     }
     for b in &mut mesh.facets {
