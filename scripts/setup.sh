@@ -1,0 +1,25 @@
+# Shared set-up for scripts/run.sh and scripts/test.sh: installs what is
+# missing on a fresh Debian machine (run as root). Sourced, not executed.
+
+setup_rust() {
+    if ! command -v cargo >/dev/null 2>&1; then
+        if [ -x "$HOME/.cargo/bin/cargo" ]; then
+            export PATH="$HOME/.cargo/bin:$PATH"
+        else
+            echo "setup: installing Rust with Debian's packages" >&2
+            apt-get update -qq && apt-get install -y -qq cargo rustc >/dev/null
+        fi
+    fi
+}
+
+# Python meshio reads our VTU files back in the I/O tests.
+setup_meshio() {
+    if ! python3 -c "import meshio" >/dev/null 2>&1; then
+        echo "setup: installing Python meshio" >&2
+        if ! command -v pip3 >/dev/null 2>&1 && ! python3 -m pip --version >/dev/null 2>&1; then
+            apt-get update -qq && apt-get install -y -qq python3-pip >/dev/null
+        fi
+        python3 -m pip install -q meshio 2>/dev/null \
+            || python3 -m pip install -q --break-system-packages meshio
+    fi
+}

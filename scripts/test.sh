@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Every test, with everything it needs installed first (fresh Debian, as root).
+# Usage: scripts/test.sh   (CI runs exactly this through .ci/run)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source scripts/setup.sh
+setup_rust
+setup_meshio
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets -- -D warnings
+cargo test --workspace
