@@ -2,6 +2,9 @@
 //!
 //! ```toml
 //! [mesh]
+//! file = "solid.msh"                       # relative to the config file
+//! # or
+//! [mesh]
 //! generator = "rectangle"                  # or "box"
 //! lower = [0.0, 0.0]
 //! upper = [0.1, 0.05]
@@ -9,7 +12,7 @@
 //! shape = "quad"                           # triangle | quad | tetrahedron | hexahedron
 //! ```
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
@@ -19,6 +22,9 @@ use crate::{Mesh, MeshError};
 #[derive(Debug, Clone, Deserialize)]
 #[serde(untagged)]
 pub enum MeshSpec {
+    File {
+        file: PathBuf,
+    },
     Generated {
         generator: Generator,
         lower: Vec<f64>,
@@ -37,8 +43,16 @@ pub enum Generator {
 
 impl MeshSpec {
     /// Build or read the mesh; relative file paths are taken from `base_dir`.
-    pub fn load(&self, _base_dir: &Path) -> Result<Mesh, MeshError> {
+    pub fn load(&self, base_dir: &Path) -> Result<Mesh, MeshError> {
         let mesh = match self {
+            MeshSpec::File { file } => {
+                let path = if file.is_absolute() {
+                    file.clone()
+                } else {
+                    base_dir.join(file)
+                };
+                crate::io::read_msh(&path)?
+            }
             MeshSpec::Generated {
                 generator,
                 lower,

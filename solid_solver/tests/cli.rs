@@ -79,6 +79,18 @@ fn good_config_writes_a_pvd_series() {
     }
 }
 
+#[test]
+fn gmsh_mesh_file_is_read_relative_to_the_config() {
+    let dir = scratch("gmsh");
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("../mesh/tests/data/square_tri.msh");
+    std::fs::copy(fixture, dir.join("square.msh")).unwrap();
+    let mesh_spec = "[mesh]\ngenerator = \"rectangle\"\nlower = [0.0, 0.0]\nupper = [1.0, 0.2]\ncells = [10, 2]\nshape = \"quad\"\n";
+    let config = GOOD.replace(mesh_spec, "[mesh]\nfile = \"square.msh\"\n");
+    let (ok, err) = run(&dir, &config);
+    assert!(ok, "{err}");
+    assert!(dir.join("out/solid.pvd").exists());
+}
+
 fn assert_fails(name: &str, config: &str, expected: &[&str]) {
     let dir = scratch(name);
     let (ok, err) = run(&dir, config);
@@ -131,6 +143,12 @@ fn bad_input_gives_one_clear_error() {
         "unknown key",
         &GOOD.replace("end_time = 1.0", "end_time = 1.0\nend_tme = 2.0"),
         &["unknown field `end_tme`", "line"],
+    );
+    let mesh_spec = "[mesh]\ngenerator = \"rectangle\"\nlower = [0.0, 0.0]\nupper = [1.0, 0.2]\ncells = [10, 2]\nshape = \"quad\"\n";
+    assert_fails(
+        "missing mesh",
+        &GOOD.replace(mesh_spec, "[mesh]\nfile = \"no_such_mesh.msh\"\n"),
+        &["no_such_mesh.msh"],
     );
     let dir = scratch("missing");
     let missing = dir.join("nope.toml");
