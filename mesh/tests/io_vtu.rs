@@ -68,8 +68,9 @@ fn meshio_available() -> bool {
     if !ok {
         if std::env::var_os("CI").is_some() {
             panic!(
-                "meshio is required for the VTU round-trip tests under CI: \
-                 run `pip install meshio` and then `cargo test -p tfsi-mesh --test io_vtu`"
+                "meshio is required for the VTU round-trip tests under CI: run the \
+                 README's test command `scripts/test.sh`, which installs it \
+                 (or `pip install meshio`)"
             );
         }
         eprintln!("SKIPPED: meshio not installed (pip install meshio)");
