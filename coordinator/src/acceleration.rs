@@ -1,0 +1,475 @@
+//! Acceleration of the coupling fixed point y = G(y), where y is the solid's
+//! interface state (velocity and temperature on solid nodes) and G is one
+//! sweep: solid state -> fluid -> forces -> solid.
+//!
+//! Given the iterate y_k and the sweep result G(y_k), each method proposes
+//! y_{k+1}:
+//! - `Constant`: y_{k+1} = y_k + omega r_k with r_k = G(y_k) - y_k;
+//! - `Aitken`: the same with omega updated by Aitken's delta-squared rule
+//!   (Irons & Tuck), restarted every time step at the initial relaxation;
+//! - `IqnIls`: interface quasi-Newton with an inverse Jacobian from least
+//!   squares (Degroote et al. 2009): columns of residual and result
+//!   differences from this time step and the last `reuse_steps` steps,
+//!   filtered by QR so nearly dependent columns are dropped.
+//!
+//! Fields of different size and magnitude (m/s against K) are scaled by the
+//! norm of their first sweep result in each time step, so neither the Aitken
+//! factor nor the least-squares fit is decided by the temperature alone.
+
+use std::collections::VecDeque;
+use std::ops::Range;
+
+use serde::Deserialize;
+
+/// Acceleration settings as written in `[coupling]` of tfsi.toml.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "method", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum AccelerationConfig {
+    Constant {
+        #[serde(default = "one")]
+        relaxation: f64,
+    },
+    Aitken {
+        #[serde(default = "half")]
+        initial_relaxation: f64,
+    },
+    IqnIls {
+        #[serde(default = "half")]
+        initial_relaxation: f64,
+        /// Past time steps whose columns are kept.
+        #[serde(default = "default_reuse")]
+        reuse_steps: usize,
+        /// Columns whose orthogonal part falls below `filter` times their
+        /// norm are dropped (QR1 filter).
+        #[serde(default = "default_filter")]
+        filter: f64,
+    },
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn half() -> f64 {
+    0.5
+}
+fn default_reuse() -> usize {
+    8
+}
+fn default_filter() -> f64 {
+    1e-10
+}
+
+impl Default for AccelerationConfig {
+    fn default() -> Self {
+        AccelerationConfig::IqnIls {
+            initial_relaxation: half(),
+            reuse_steps: default_reuse(),
+            filter: default_filter(),
+        }
+    }
+}
+
+impl AccelerationConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        let omega = match self {
+            AccelerationConfig::Constant { relaxation } => *relaxation,
+            AccelerationConfig::Aitken { initial_relaxation }
+            | AccelerationConfig::IqnIls {
+                initial_relaxation, ..
+            } => *initial_relaxation,
+        };
+        if !(omega > 0.0 && omega <= 1.0) {
+            return Err(format!(
+                "`coupling.acceleration` relaxation must lie in (0, 1], got {omega}"
+            ));
+        }
+        if let AccelerationConfig::IqnIls { filter, .. } = self {
+            if !(*filter > 0.0 && *filter < 1.0) {
+                return Err(format!(
+                    "`coupling.acceleration.filter` must lie in (0, 1), got {filter}"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The state of an accelerator over a run.
+pub struct Accelerator {
+    config: AccelerationConfig,
+    fields: Vec<Range<usize>>,
+    /// Per-field scale factors for this time step (set at the first sweep).
+    scale: Vec<f64>,
+    /// Scaled residual and scaled sweep result of the previous iteration.
+    previous: Option<(Vec<f64>, Vec<f64>)>,
+    omega: f64,
+    /// IQN columns of this step (newest last): (delta residual, delta result).
+    columns: Vec<(Vec<f64>, Vec<f64>)>,
+    /// IQN columns of past steps, newest first.
+    history: VecDeque<Vec<(Vec<f64>, Vec<f64>)>>,
+    /// Columns used by the last IQN update (after filtering).
+    pub last_columns_used: usize,
+}
+
+impl Accelerator {
+    /// `fields`: the ranges of the interface vector that hold each field.
+    pub fn new(config: AccelerationConfig, fields: Vec<Range<usize>>) -> Self {
+        let omega = match &config {
+            AccelerationConfig::Constant { relaxation } => *relaxation,
+            AccelerationConfig::Aitken { initial_relaxation }
+            | AccelerationConfig::IqnIls {
+                initial_relaxation, ..
+            } => *initial_relaxation,
+        };
+        Accelerator {
+            config,
+            scale: vec![1.0; fields.len()],
+            fields,
+            previous: None,
+            omega,
+            columns: Vec::new(),
+            history: VecDeque::new(),
+            last_columns_used: 0,
+        }
+    }
+
+    /// The relaxation factor of the last update (the initial one for IQN's
+    /// first iteration; 1 for quasi-Newton updates).
+    pub fn relaxation(&self) -> f64 {
+        self.omega
+    }
+
+    /// Begin a new time step: forget this step's iterates, keep IQN history.
+    pub fn start_step(&mut self) {
+        if let AccelerationConfig::IqnIls { reuse_steps, .. } = self.config {
+            let cols = std::mem::take(&mut self.columns);
+            if reuse_steps > 0 && !cols.is_empty() {
+                self.history.push_front(cols);
+                self.history.truncate(reuse_steps);
+            }
+        }
+        self.columns.clear();
+        self.previous = None;
+    }
+
+    /// Given the iterate `y` and the sweep result `g = G(y)`, return the next
+    /// iterate.
+    pub fn next(&mut self, y: &[f64], g: &[f64]) -> Vec<f64> {
+        assert_eq!(y.len(), g.len(), "iterate and sweep result sizes differ");
+        if self.previous.is_none() {
+            self.set_scale(g);
+        }
+        let ys = self.scaled(y);
+        let gs = self.scaled(g);
+        let r: Vec<f64> = gs.iter().zip(&ys).map(|(a, b)| a - b).collect();
+        let next_scaled = match self.config.clone() {
+            AccelerationConfig::Constant { relaxation } => {
+                self.omega = relaxation;
+                relax(&ys, &r, relaxation)
+            }
+            AccelerationConfig::Aitken { initial_relaxation } => {
+                self.omega = match &self.previous {
+                    None => initial_relaxation,
+                    Some((r_prev, _)) => {
+                        let dr: Vec<f64> = r.iter().zip(r_prev).map(|(a, b)| a - b).collect();
+                        let den = dot(&dr, &dr);
+                        if den > 0.0 {
+                            -self.omega * dot(r_prev, &dr) / den
+                        } else {
+                            self.omega
+                        }
+                    }
+                };
+                relax(&ys, &r, self.omega)
+            }
+            AccelerationConfig::IqnIls {
+                initial_relaxation,
+                filter,
+                ..
+            } => {
+                if let Some((r_prev, g_prev)) = &self.previous {
+                    let dr = r.iter().zip(r_prev).map(|(a, b)| a - b).collect();
+                    let dg = gs.iter().zip(g_prev).map(|(a, b)| a - b).collect();
+                    self.columns.push((dr, dg));
+                }
+                match self.quasi_newton(&r, &gs, filter) {
+                    Some(x) => {
+                        self.omega = 1.0;
+                        x
+                    }
+                    None => {
+                        self.omega = initial_relaxation;
+                        relax(&ys, &r, initial_relaxation)
+                    }
+                }
+            }
+        };
+        self.previous = Some((r, gs));
+        self.unscaled(&next_scaled)
+    }
+
+    /// y_{k+1} = G(y_k) + W alpha with alpha = argmin |V alpha + r_k|, the
+    /// columns taken newest first and filtered by modified Gram-Schmidt.
+    fn quasi_newton(&mut self, r: &[f64], g: &[f64], filter: f64) -> Option<Vec<f64>> {
+        let all: Vec<&(Vec<f64>, Vec<f64>)> = self
+            .columns
+            .iter()
+            .rev()
+            .chain(self.history.iter().flat_map(|s| s.iter().rev()))
+            .collect();
+        if all.is_empty() {
+            self.last_columns_used = 0;
+            return None;
+        }
+        // Orthonormal Q and upper-triangular R of the kept columns of V.
+        let mut q: Vec<Vec<f64>> = Vec::new();
+        let mut rmat: Vec<Vec<f64>> = Vec::new(); // rmat[j][i] = R_ij for i <= j
+        let mut kept: Vec<usize> = Vec::new();
+        for (c, (v, _)) in all.iter().enumerate() {
+            let norm0 = dot(v, v).sqrt();
+            if norm0 == 0.0 {
+                continue;
+            }
+            let mut w = v.clone();
+            let mut col = Vec::with_capacity(q.len() + 1);
+            for qi in &q {
+                let h = dot(qi, &w);
+                for (a, b) in w.iter_mut().zip(qi) {
+                    *a -= h * b;
+                }
+                col.push(h);
+            }
+            let norm = dot(&w, &w).sqrt();
+            if norm <= filter * norm0 {
+                continue;
+            }
+            for a in &mut w {
+                *a /= norm;
+            }
+            col.push(norm);
+            q.push(w);
+            rmat.push(col);
+            kept.push(c);
+        }
+        self.last_columns_used = kept.len();
+        if kept.is_empty() {
+            return None;
+        }
+        // R alpha = -Q^T r by back substitution.
+        let n = kept.len();
+        let rhs: Vec<f64> = q.iter().map(|qi| -dot(qi, r)).collect();
+        let mut alpha = vec![0.0; n];
+        for i in (0..n).rev() {
+            let mut s = rhs[i];
+            for j in i + 1..n {
+                s -= rmat[j][i] * alpha[j];
+            }
+            alpha[i] = s / rmat[i][i];
+        }
+        let mut x = g.to_vec();
+        for (a, &c) in alpha.iter().zip(&kept) {
+            let w = &all[c].1;
+            for (xi, wi) in x.iter_mut().zip(w) {
+                *xi += a * wi;
+            }
+        }
+        Some(x)
+    }
+
+    fn set_scale(&mut self, g: &[f64]) {
+        for (s, range) in self.scale.iter_mut().zip(&self.fields) {
+            let part = &g[range.clone()];
+            let norm = (dot(part, part) / part.len().max(1) as f64).sqrt();
+            *s = if norm > 0.0 { 1.0 / norm } else { 1.0 };
+        }
+    }
+
+    fn scaled(&self, v: &[f64]) -> Vec<f64> {
+        let mut out = v.to_vec();
+        for (s, range) in self.scale.iter().zip(&self.fields) {
+            for x in &mut out[range.clone()] {
+                *x *= s;
+            }
+        }
+        out
+    }
+
+    fn unscaled(&self, v: &[f64]) -> Vec<f64> {
+        let mut out = v.to_vec();
+        for (s, range) in self.scale.iter().zip(&self.fields) {
+            for x in &mut out[range.clone()] {
+                *x /= s;
+            }
+        }
+        out
+    }
+}
+
+fn relax(y: &[f64], r: &[f64], omega: f64) -> Vec<f64> {
+    y.iter().zip(r).map(|(a, b)| a + omega * b).collect()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    /// G(y) = A y + b with a fixed seed; `radius` sets the spectral radius.
+    fn problem(n: usize, radius: f64, seed: u64) -> (DMatrix<f64>, DVector<f64>) {
+        let mut s = seed;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let m = DMatrix::from_fn(n, n, |_, _| rnd());
+        // A = radius * Q diag(spread) Q^T for a random orthogonal Q: symmetric,
+        // eigenvalues between -radius and radius.
+        let q = m.qr().q();
+        let d = DMatrix::from_diagonal(&DVector::from_fn(n, |i, _| {
+            radius * (1.0 - 2.0 * i as f64 / (n - 1) as f64)
+        }));
+        let a = &q * d * q.transpose();
+        let b = DVector::from_fn(n, |_, _| rnd());
+        (a, b)
+    }
+
+    /// Iterate to |r| < tol |y|; returns (iterations, solution).
+    fn solve(
+        acc: &mut Accelerator,
+        a: &DMatrix<f64>,
+        b: &DVector<f64>,
+        y0: &[f64],
+    ) -> (usize, Vec<f64>) {
+        acc.start_step();
+        let mut y = y0.to_vec();
+        for k in 1..=500 {
+            let g = a * DVector::from_column_slice(&y) + b;
+            let r = (&g - DVector::from_column_slice(&y)).norm();
+            if r < 1e-10 * g.norm() {
+                return (k, g.as_slice().to_vec());
+            }
+            y = acc.next(&y, g.as_slice());
+        }
+        (usize::MAX, y)
+    }
+
+    fn exact(a: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
+        let n = a.nrows();
+        (DMatrix::identity(n, n) - a).lu().solve(b).unwrap()
+    }
+
+    #[test]
+    fn all_methods_reach_the_same_fixed_point_and_acceleration_pays() {
+        let n = 20;
+        let (a, b) = problem(n, 0.9, 1);
+        let x = exact(&a, &b);
+        let y0 = vec![0.0; n];
+        let fields = vec![0..n];
+        let mut counts = Vec::new();
+        for cfg in [
+            AccelerationConfig::Constant { relaxation: 0.5 },
+            AccelerationConfig::Aitken {
+                initial_relaxation: 0.5,
+            },
+            AccelerationConfig::IqnIls {
+                initial_relaxation: 0.5,
+                reuse_steps: 0,
+                filter: 1e-10,
+            },
+        ] {
+            let mut acc = Accelerator::new(cfg.clone(), fields.clone());
+            let (k, y) = solve(&mut acc, &a, &b, &y0);
+            let err = (DVector::from_column_slice(&y) - &x).norm() / x.norm();
+            assert!(err < 1e-8, "{cfg:?}: error {err:e}");
+            counts.push(k);
+        }
+        eprintln!(
+            "iterations to 1e-10: constant {}, aitken {}, iqn-ils {}",
+            counts[0], counts[1], counts[2]
+        );
+        assert!(counts[1] < counts[0], "Aitken {counts:?}");
+        // Quasi-Newton is exact on a linear map after n + 1 sweeps at most.
+        assert!(counts[2] <= n + 2, "IQN-ILS {counts:?}");
+    }
+
+    #[test]
+    fn iqn_converges_where_plain_iteration_diverges() {
+        // Spectral radius 1.6: like strong added-mass coupling.
+        let n = 12;
+        let (a, b) = problem(n, 1.6, 2);
+        let x = exact(&a, &b);
+        let mut constant =
+            Accelerator::new(AccelerationConfig::Constant { relaxation: 1.0 }, vec![0..n]);
+        assert_eq!(solve(&mut constant, &a, &b, &vec![0.0; n]).0, usize::MAX);
+        let mut iqn = Accelerator::new(AccelerationConfig::default(), vec![0..n]);
+        let (k, y) = solve(&mut iqn, &a, &b, &vec![0.0; n]);
+        assert!(k <= n + 2, "{k}");
+        assert!((DVector::from_column_slice(&y) - x).norm() < 1e-8);
+    }
+
+    #[test]
+    fn reusing_past_steps_saves_iterations() {
+        let n = 30;
+        let (a, b0) = problem(n, 0.95, 3);
+        let run = |reuse: usize| -> usize {
+            let mut acc = Accelerator::new(
+                AccelerationConfig::IqnIls {
+                    initial_relaxation: 0.5,
+                    reuse_steps: reuse,
+                    filter: 1e-10,
+                },
+                vec![0..n],
+            );
+            let mut y = vec![0.0; n];
+            let mut total = 0;
+            for step in 0..6 {
+                let b = &b0 * (1.0 + 0.1 * step as f64);
+                let (k, sol) = solve(&mut acc, &a, &b, &y);
+                total += k;
+                y = sol;
+            }
+            total
+        };
+        let (without, with) = (run(0), run(4));
+        eprintln!("6 steps: {without} iterations without reuse, {with} with 4 steps reused");
+        assert!(with < without);
+    }
+
+    #[test]
+    fn fields_of_different_magnitude_are_scaled() {
+        // Two fields: one of order 0.05 (velocity), one of order 300 (K).
+        let n = 10;
+        let (a, mut b) = problem(2 * n, 0.9, 4);
+        for i in n..2 * n {
+            b[i] += 300.0;
+        }
+        for i in 0..n {
+            b[i] *= 0.05;
+        }
+        let x = exact(&a, &b);
+        let mut acc = Accelerator::new(AccelerationConfig::default(), vec![0..n, n..2 * n]);
+        let (k, y) = solve(&mut acc, &a, &b, &vec![0.0; 2 * n]);
+        assert!(k <= 2 * n + 2, "{k}");
+        let small = (0..n).map(|i| (y[i] - x[i]).abs()).fold(0.0, f64::max);
+        assert!(small < 1e-8, "small field error {small:e}");
+    }
+
+    #[test]
+    fn bad_relaxation_is_rejected() {
+        assert!(AccelerationConfig::Constant { relaxation: 1.5 }
+            .validate()
+            .is_err());
+        assert!(AccelerationConfig::Aitken {
+            initial_relaxation: 0.0
+        }
+        .validate()
+        .is_err());
+        assert!(AccelerationConfig::default().validate().is_ok());
+    }
+}
