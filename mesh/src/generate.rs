@@ -295,6 +295,29 @@ mod tests {
     }
 
     #[test]
+    fn refined_quadratic_mesh_keeps_nodes_area_and_boundaries() {
+        for shape in [Shape::Triangle, Shape::Quad] {
+            let q = rectangle([0.0, 0.0], [2.0, 1.0], 3, 2, shape)
+                .unwrap()
+                .to_quadratic()
+                .unwrap();
+            let r = q.refine_quadratic().unwrap();
+            r.validate().unwrap();
+            assert_eq!(r.n_points(), q.n_points());
+            assert_eq!(r.n_cells(), 4 * q.n_cells());
+            assert!((measure(&r) - 2.0).abs() < 1e-12);
+            assert_eq!(
+                r.boundary_nodes("top").unwrap(),
+                q.boundary_nodes("top").unwrap()
+            );
+            // The same as refining the linear mesh directly (structured case).
+            let (nx, ny) = (6, 4);
+            let direct = rectangle([0.0, 0.0], [2.0, 1.0], nx, ny, shape).unwrap();
+            assert_eq!(r.n_points(), direct.n_points());
+        }
+    }
+
+    #[test]
     fn bad_boxes_are_rejected() {
         assert!(rectangle([0.0, 0.0], [0.0, 1.0], 2, 2, Shape::Quad).is_err());
         assert!(rectangle([0.0, 0.0], [1.0, 1.0], 0, 2, Shape::Quad).is_err());

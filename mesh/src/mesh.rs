@@ -281,6 +281,60 @@ impl Mesh {
         Ok(out)
     }
 
+    /// The linear mesh on all nodes of a second-order mesh: each Tri6 becomes
+    /// four Tri3, each Quad9 four Quad4, each Line3 two Line2; points and
+    /// tags are kept. Its hat functions live on the same nodes as the P2/Q2
+    /// basis but are non-negative, which is what a lumped (row-sum) penalty
+    /// and transfer need: P2/Q2 vertex functions have zero or negative
+    /// integrals over (parts of) cells.
+    pub fn refine_quadratic(&self) -> Result<Mesh, MeshError> {
+        let split = |blocks: &[CellBlock]| -> Result<Vec<CellBlock>, MeshError> {
+            let mut out = Vec::new();
+            for b in blocks {
+                let (kind, pieces): (CellKind, &[&[usize]]) = match b.kind {
+                    CellKind::Tri6 => (
+                        CellKind::Tri3,
+                        &[&[0, 3, 5], &[3, 1, 4], &[5, 4, 2], &[3, 4, 5]],
+                    ),
+                    CellKind::Quad9 => (
+                        CellKind::Quad4,
+                        &[&[0, 4, 8, 7], &[4, 1, 5, 8], &[8, 5, 2, 6], &[7, 8, 6, 3]],
+                    ),
+                    CellKind::Line3 => (CellKind::Line2, &[&[0, 2], &[2, 1]]),
+                    k if k.degree() <= 1 => {
+                        out.push(b.clone());
+                        continue;
+                    }
+                    k => {
+                        return Err(MeshError::Invalid(format!(
+                            "cannot split {} cells into linear ones",
+                            k.name()
+                        )))
+                    }
+                };
+                let mut nb = CellBlock::new(kind);
+                let mut local = Vec::with_capacity(4);
+                for (nodes, tag) in b.iter() {
+                    for piece in pieces {
+                        local.clear();
+                        local.extend(piece.iter().map(|&l| nodes[l]));
+                        nb.push(&local, tag);
+                    }
+                }
+                out.push(nb);
+            }
+            Ok(out)
+        };
+        Ok(Mesh {
+            dim: self.dim,
+            points: self.points.clone(),
+            cells: split(&self.cells)?,
+            facets: split(&self.facets)?,
+            boundary_names: self.boundary_names.clone(),
+            region_names: self.region_names.clone(),
+        })
+    }
+
     /// Bounding box (min, max) of all points.
     pub fn bounding_box(&self) -> ([f64; 3], [f64; 3]) {
         let mut lo = [f64::INFINITY; 3];
