@@ -21,11 +21,15 @@
 //! temperature = 300
 //! ```
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use serde::Deserialize;
+use tfsi_mesh::io::PvdWriter;
 
 use crate::config::{FluidConfig, ObstacleConfig};
+use crate::obstacle::{obstacle_penalty, region_weights};
+use crate::{FluidError, FluidSolver, PenaltyData};
 
 /// Time stepping and output of a standalone run.
 #[derive(Debug, Clone, Deserialize)]
@@ -83,4 +87,105 @@ impl RunConfig {
         }
         self.fluid.validate()
     }
+}
+
+impl RunConfig {
+    /// Read and check a config file; errors name the file and the key.
+    pub fn from_file(path: &Path) -> Result<RunConfig, FluidError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| FluidError::Config(format!("cannot read {}: {e}", path.display())))?;
+        let cfg: RunConfig = toml::from_str(&text)
+            .map_err(|e| FluidError::Config(format!("{}: {e}", path.display())))?;
+        cfg.validate()
+            .map_err(|e| FluidError::Config(format!("{}: {e}", path.display())))?;
+        Ok(cfg)
+    }
+}
+
+/// What a finished run did.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    pub steps: u64,
+    pub final_time: f64,
+    pub outputs: usize,
+    pub pvd: PathBuf,
+    pub wall_seconds: f64,
+}
+
+/// Run a standalone case: build the mesh and solver, penalise the obstacle
+/// (if any), march to `end_time` and write `fluid.pvd` + `fluid/` under the
+/// output directory (`output` overrides the config's, which is relative to
+/// the config file). The initial state is written first and each written
+/// step is complete on disk before the next is solved, so a failing step
+/// leaves every earlier output readable.
+pub fn run_file(path: &Path, output: Option<&Path>) -> Result<RunSummary, FluidError> {
+    let start = Instant::now();
+    let cfg = RunConfig::from_file(path)?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mesh = cfg.mesh.load(base)?;
+    let mut solver = FluidSolver::new(cfg.fluid.clone(), &mesh)?;
+    solver.set_time(cfg.run.start_time);
+    tracing::info!(
+        "fluid: {} cells, {} velocity/temperature nodes, {} momentum unknowns",
+        mesh.n_cells(),
+        solver.n_nodes(),
+        solver.n_momentum_unknowns()
+    );
+    let obstacle = match &cfg.obstacle {
+        Some(o) => {
+            let shape = o.geometry().map_err(FluidError::Config)?;
+            let w = region_weights(solver.space(), &shape, o.subdivisions);
+            let area: f64 = w.iter().sum();
+            tracing::info!("fluid: obstacle {shape:?} covers {area:.6e} m^2 of the grid");
+            Some((o.clone(), w))
+        }
+        None => None,
+    };
+    let penalty_at = |solver: &FluidSolver, t: f64| -> PenaltyData {
+        match &obstacle {
+            Some((o, w)) => {
+                obstacle_penalty(solver.space(), w, &o.velocity, o.temperature.as_ref(), t)
+            }
+            None => PenaltyData::none(solver.n_nodes()),
+        }
+    };
+    let dir = match output {
+        Some(d) => d.to_path_buf(),
+        None if cfg.run.output.is_absolute() => cfg.run.output.clone(),
+        None => base.join(&cfg.run.output),
+    };
+    let pvd = dir.join("fluid.pvd");
+    let mut writer = PvdWriter::new(&pvd)?;
+    // The initial state carries the obstacle's fraction too.
+    let initial = penalty_at(&solver, cfg.run.start_time);
+    solver.set_penalty_for_output(initial)?;
+    solver.write_output(&mut writer)?;
+    let dt = cfg.run.dt;
+    let end = cfg.run.end_time;
+    let mut steps = 0u64;
+    while solver.time() < end - 1e-9 * dt {
+        let h = dt.min(end - solver.time());
+        let penalty = penalty_at(&solver, solver.time() + h);
+        let report = solver.advance(h, &penalty)?;
+        steps += 1;
+        tracing::info!(
+            "fluid: step {} t = {:.6e} s, {} Picard iterations (residual {:.1e}), {:.3} s",
+            report.step,
+            report.time,
+            report.picard_iterations,
+            report.momentum_residual,
+            report.total_seconds
+        );
+        let last = solver.time() >= end - 1e-9 * dt;
+        if steps % cfg.run.write_every as u64 == 0 || last {
+            solver.write_output(&mut writer)?;
+        }
+    }
+    Ok(RunSummary {
+        steps,
+        final_time: solver.time(),
+        outputs: writer.len(),
+        pvd,
+        wall_seconds: start.elapsed().as_secs_f64(),
+    })
 }

@@ -578,6 +578,14 @@ impl FluidSolver {
         Ok(())
     }
 
+    /// Use `penalty` for the outputs (solid fraction, densities) before the
+    /// first step, without solving.
+    pub fn set_penalty_for_output(&mut self, penalty: PenaltyData) -> Result<(), FluidError> {
+        penalty.check(self.space.n_points())?;
+        self.penalty = penalty;
+        Ok(())
+    }
+
     /// The penalty data of the last step.
     pub fn penalty(&self) -> &PenaltyData {
         &self.penalty

@@ -1,1 +1,80 @@
-fn main() {}
+//! `tfsi-fluid`: the built-in fluid as a standalone program.
+//!
+//! ```text
+//! tfsi-fluid run fluid.toml [--output DIR]   march the case, write DIR/fluid.pvd
+//! tfsi-fluid check fluid.toml                parse and validate, build the mesh and solver
+//! ```
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use tfsi_fluid::run::{run_file, RunConfig};
+use tfsi_fluid::FluidSolver;
+
+#[derive(Parser)]
+#[command(
+    name = "tfsi-fluid",
+    version,
+    about = "Built-in incompressible thermal fluid with fictitious-domain penalty"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a standalone case.
+    Run {
+        /// The case's TOML file.
+        config: PathBuf,
+        /// Output directory (overrides `run.output`).
+        #[arg(long)]
+        output: Option<PathBuf>,
+    },
+    /// Validate a case without running it.
+    Check { config: PathBuf },
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run { config, output } => run_file(&config, output.as_deref()).map(|s| {
+            eprintln!(
+                "tfsi-fluid: {} steps to t = {:.6e} s in {:.2} s; {} outputs in {}",
+                s.steps,
+                s.final_time,
+                s.wall_seconds,
+                s.outputs,
+                s.pvd.display()
+            );
+        }),
+        Command::Check { config } => RunConfig::from_file(&config).and_then(|cfg| {
+            let base = config.parent().unwrap_or(std::path::Path::new("."));
+            let mesh = cfg.mesh.load(base)?;
+            let solver = FluidSolver::new(cfg.fluid, &mesh)?;
+            eprintln!(
+                "tfsi-fluid: {} is valid ({} nodes, {} momentum unknowns)",
+                config.display(),
+                solver.n_nodes(),
+                solver.n_momentum_unknowns()
+            );
+            Ok(())
+        }),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tfsi-fluid: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

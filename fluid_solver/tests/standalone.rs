@@ -1,0 +1,277 @@
+//! The standalone run, checkpoint/restore and the errors people see.
+
+mod common;
+use std::path::PathBuf;
+
+use common::*;
+use tfsi_fluid::config::ObstacleShape;
+use tfsi_fluid::obstacle::{obstacle_penalty, region_weights};
+use tfsi_fluid::run::run_file;
+use tfsi_fluid::{FluidError, PenaltyData};
+use tfsi_mesh::Expr;
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tfsi-fluid-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const CASE: &str = r#"
+[run]
+dt = 0.1
+end_time = 0.5
+output = "out"
+
+[mesh]
+generator = "rectangle"
+lower = [0.0, 0.0]
+upper = [1.0, 0.25]
+cells = [8, 2]
+shape = "quad"
+
+[fluid.material]
+density = 1.0
+viscosity = 0.01
+specific_heat = 1.0
+conductivity = 0.01
+
+[fluid.initial]
+temperature = 1
+
+[fluid.boundary.left]
+velocity = ["INFLOW", 0]
+temperature = 2
+
+[fluid.boundary.right]
+outflow = true
+
+[obstacle]
+shape = "box"
+lower = [0.4, 0.0]
+upper = [0.6, 0.1]
+temperature = 0
+"#;
+
+/// Run a case on a big-stack thread (exmex parses under toml; see common).
+fn run_case(name: &str, text: &str) -> (PathBuf, Result<tfsi_fluid::run::RunSummary, FluidError>) {
+    let dir = temp_dir(name);
+    let path = dir.join("fluid.toml");
+    std::fs::write(&path, text).unwrap();
+    let p = path.clone();
+    let r = std::thread::Builder::new()
+        .stack_size(8 << 20)
+        .spawn(move || run_file(&p, None))
+        .unwrap()
+        .join()
+        .unwrap();
+    (dir, r)
+}
+
+fn pvd_entries(dir: &std::path::Path) -> usize {
+    std::fs::read_to_string(dir.join("out/fluid.pvd"))
+        .unwrap()
+        .matches("<DataSet")
+        .count()
+}
+
+#[test]
+fn standalone_run_writes_every_step_with_all_fields() {
+    let (dir, r) = run_case("ok", &CASE.replace("INFLOW", "4 * y * (0.25 - y) / 0.25^2"));
+    let s = r.unwrap();
+    assert_eq!(s.steps, 5);
+    assert!((s.final_time - 0.5).abs() < 1e-12);
+    assert_eq!(pvd_entries(&dir), 6, "initial state plus five steps");
+    let vtu = std::fs::read_to_string(dir.join("out/fluid/fluid_000005.vtu")).unwrap();
+    for name in [
+        "velocity",
+        "pressure",
+        "temperature",
+        "solid_fraction",
+        "penalty_force_density",
+        "penalty_heat_density",
+    ] {
+        assert!(
+            vtu.contains(&format!("Name=\"{name}\"")),
+            "missing field {name}"
+        );
+    }
+}
+
+#[test]
+fn diverging_step_names_step_time_and_field_and_keeps_earlier_output() {
+    // The inflow becomes NaN after t = 0.25 (sqrt of a negative number).
+    let (dir, r) = run_case("nan", &CASE.replace("INFLOW", "sqrt(0.25 - t)"));
+    let e = r.unwrap_err();
+    let msg = e.to_string();
+    eprintln!("{msg}");
+    assert!(matches!(e, FluidError::Diverged { step: 3, .. }), "{msg}");
+    assert!(
+        msg.contains("step 3") && msg.contains("3.0") && msg.contains("momentum"),
+        "{msg}"
+    );
+    assert_eq!(
+        pvd_entries(&dir),
+        3,
+        "initial state and steps 1, 2 stay on disk"
+    );
+}
+
+#[test]
+fn unknown_boundary_tag_lists_the_known_ones() {
+    let (_, r) = run_case(
+        "tag",
+        &CASE
+            .replace("INFLOW", "1")
+            .replace("[fluid.boundary.right]", "[fluid.boundary.outlet]"),
+    );
+    let msg = r.unwrap_err().to_string();
+    assert!(
+        msg.contains("`outlet`") && msg.contains("bottom, left, right, top"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn bad_expression_and_unknown_key_are_named() {
+    let (_, r) = run_case("expr", &CASE.replace("INFLOW", "4 * (y"));
+    let msg = r.unwrap_err().to_string();
+    eprintln!("{msg}");
+    assert!(
+        msg.contains("velocity") && msg.contains("line 24") && msg.contains("4 * (y"),
+        "{msg}"
+    );
+    let (_, r) = run_case(
+        "key",
+        &CASE.replace("INFLOW", "1").replace(
+            "conductivity = 0.01",
+            "conductivity = 0.01\nconductivty = 3",
+        ),
+    );
+    let msg = r.unwrap_err().to_string();
+    assert!(msg.contains("conductivty"), "{msg}");
+}
+
+const UNSTEADY: &str = r#"
+    [material]
+    density = 1.0
+    viscosity = 0.01
+    specific_heat = 1.0
+    conductivity = 0.01
+    [time]
+    scheme = "bdf2"
+    [boundary.left]
+    velocity = ["4 * y * (0.4 - y) / 0.16 * (1 - exp(-10 * t))", 0]
+    temperature = 1
+    [boundary.right]
+    outflow = true
+"#;
+
+/// The coupling repeats a step from its checkpoint: the same inputs must
+/// give the same fields to the bit, other inputs other fields, and BDF2's
+/// history must come back with the state.
+#[test]
+fn checkpoint_restore_repeats_a_step_bitwise() {
+    let mut f = solver(UNSTEADY, [0.0, 0.0], [1.0, 0.4], 10, 4);
+    let disk = ObstacleShape::Disk {
+        centre: [0.4, 0.2],
+        radius: 0.08,
+    };
+    let w = region_weights(f.space(), &disk, 8);
+    let zero = [Expr::constant(0.0), Expr::constant(0.0)];
+    let hot = Expr::constant(2.0);
+    let pen = obstacle_penalty(f.space(), &w, &zero, Some(&hot), 0.0);
+    for _ in 0..2 {
+        f.advance(0.05, &pen).unwrap();
+    }
+    f.checkpoint();
+    f.advance(0.05, &pen).unwrap();
+    let (u1, t1, p1) = (
+        f.velocity().to_vec(),
+        f.temperature().to_vec(),
+        f.pressure().to_vec(),
+    );
+    // A different penalty (the obstacle moving) changes the result ...
+    f.restore().unwrap();
+    let moving = [Expr::constant(0.1), Expr::constant(0.0)];
+    f.advance(
+        0.05,
+        &obstacle_penalty(f.space(), &w, &moving, Some(&hot), 0.0),
+    )
+    .unwrap();
+    assert_ne!(f.velocity(), &u1[..]);
+    // ... and repeating the original step reproduces it exactly.
+    f.restore().unwrap();
+    assert_eq!(f.step(), 2);
+    let r = f.advance(0.05, &pen).unwrap();
+    assert_eq!(f.velocity(), &u1[..]);
+    assert_eq!(f.temperature(), &t1[..]);
+    assert_eq!(f.pressure(), &p1[..]);
+    assert_eq!(r.step, 3);
+}
+
+/// Flow past a penalised disk: the velocity at nodes fully inside falls
+/// linearly with eps (Brinkman penalisation, the penalty force stays O(1)).
+#[test]
+fn velocity_inside_a_penalised_obstacle_vanishes_with_eps() {
+    let mut prev: Option<f64> = None;
+    for eps in [1e-3, 1e-4, 1e-5, 1e-6] {
+        let cfg = format!(
+            "penalty_relaxation_time = {eps}\n{}",
+            UNSTEADY
+                .replace("bdf2", "steady")
+                .replace(" * (1 - exp(-10 * t))", "")
+        );
+        let mut f = solver(&cfg, [0.0, 0.0], [1.0, 0.4], 20, 8);
+        let disk = ObstacleShape::Disk {
+            centre: [0.4, 0.2],
+            radius: 0.1,
+        };
+        let w = region_weights(f.space(), &disk, 8);
+        let zero = [Expr::constant(0.0), Expr::constant(0.0)];
+        f.advance(1.0, &obstacle_penalty(f.space(), &w, &zero, None, 0.0))
+            .unwrap();
+        let chi = f.solid_fraction();
+        let inside = (0..f.n_nodes())
+            .filter(|&i| chi[i] > 1.0 - 1e-12)
+            .map(|i| f.velocity()[2 * i].hypot(f.velocity()[2 * i + 1]))
+            .fold(0.0f64, f64::max);
+        let umax = f.velocity().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        eprintln!("obstacle eps = {eps:e}: max |u| inside = {inside:.3e} (max |u| = {umax:.3})");
+        if let Some(p) = prev {
+            let rate = (p / inside).log10();
+            eprintln!("  rate per decade of eps: {rate:.2}");
+            assert!(rate > 0.9, "rate {rate}");
+        }
+        prev = Some(inside);
+    }
+    assert!(prev.unwrap() < 1e-4);
+}
+
+#[test]
+fn wrong_penalty_sizes_and_bad_steps_are_rejected() {
+    let mut f = solver(UNSTEADY, [0.0, 0.0], [1.0, 0.4], 4, 2);
+    let n = f.n_nodes();
+    let e = f
+        .advance(
+            0.1,
+            &PenaltyData::new(vec![0.0; n - 1], vec![0.0; 2 * n], vec![0.0; n]),
+        )
+        .unwrap_err();
+    assert!(e.to_string().contains("`weight` has"), "{e}");
+    let e = f
+        .advance(
+            0.1,
+            &PenaltyData::new(vec![-1.0; n], vec![0.0; 2 * n], vec![0.0; n]),
+        )
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("weight") && e.to_string().contains("node 0"),
+        "{e}"
+    );
+    assert!(matches!(
+        f.advance(0.0, &PenaltyData::none(n)),
+        Err(FluidError::TimeStep(_))
+    ));
+    assert!(matches!(f.restore(), Err(FluidError::NoCheckpoint)));
+}
