@@ -53,6 +53,7 @@ fn cell_constant_loads_sum_to_closed_form_integral_2d() {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)] // cell index arithmetic on the grid
 fn cell_constant_loads_sum_to_closed_form_integral_3d() {
     let n = 4;
     let fluid = unit_cube(n, Shape::Hexahedron);

@@ -172,6 +172,7 @@ fn lumped_reproduces_constants_in_every_space() {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)] // cell index arithmetic on the grid
 fn cell_constant_targets_are_exact_covered_part_averages() {
     // P0 fluid on a square grid, solid rectangle [0.25, 0.75] x [0.3, 0.62]:
     // a linear field's average over a covered part is its value at the

@@ -210,7 +210,7 @@ fn solid_cell(
         let mut pieces = 0usize;
         if fluid.dim == 2 {
             let area = clip_convex_polygon(solid.polygon(s), fluid.polygon(f), poly, poly_tmp);
-            if !(area > small) {
+            if area.is_nan() || area <= small {
                 continue;
             }
             let p0 = [poly[0][0], poly[0][1], 0.0];
@@ -228,7 +228,7 @@ fn solid_cell(
             solid
                 .faces(s)
                 .clip_by_planes(fluid.planes(f), tol, faces, faces_tmp, cap);
-            if faces.is_empty() || !(faces.volume() > small) {
+            if faces.is_empty() || faces.volume().is_nan() || faces.volume() <= small {
                 continue;
             }
             faces.for_each_tetrahedron(|t| {

@@ -190,7 +190,7 @@ impl CellSet {
             }
             let size = extent2(&p);
             let area = polygon_area(&p);
-            if !(area > 1e-12 * size * size) {
+            if area.is_nan() || area <= 1e-12 * size * size {
                 return Err(bad(format!("degenerate polygon (area {area:.3e})")));
             }
             let n = p.len();

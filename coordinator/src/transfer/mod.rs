@@ -230,7 +230,7 @@ impl Transfer {
         solid: &Mesh,
         options: TransferOptions,
     ) -> Result<Transfer, TransferError> {
-        if !(options.geometry_tolerance >= 0.0) {
+        if options.geometry_tolerance.is_nan() || options.geometry_tolerance < 0.0 {
             return Err(TransferError::Options(format!(
                 "geometry_tolerance must be >= 0 m, got {}",
                 options.geometry_tolerance
@@ -320,7 +320,7 @@ impl Transfer {
             .zip(self.displacement.chunks_exact(dim))
             .any(|(a, b)| {
                 let d2: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
-                !(d2 <= tol2)
+                d2.is_nan() || d2 > tol2
             })
     }
 
