@@ -74,6 +74,9 @@ pub struct SolverSettings {
     pub nonlinear_tolerance: f64,
     /// A residual this many times larger than the first one means divergence.
     pub divergence_factor: f64,
+    /// Refactor the momentum matrix when a Picard iteration reduces the
+    /// residual by less than this factor (otherwise the last LU is reused).
+    pub refactor_ratio: f64,
     /// Streamline-upwind Petrov-Galerkin stabilisation of the energy
     /// equation (needed at high Péclet numbers).
     pub supg: bool,
@@ -87,6 +90,7 @@ impl Default for SolverSettings {
             max_nonlinear_iterations: 50,
             nonlinear_tolerance: 1e-9,
             divergence_factor: 1e8,
+            refactor_ratio: 0.5,
             supg: true,
             viscous_dissipation: true,
         }
@@ -213,6 +217,12 @@ impl FluidConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("`{key}` must be a positive number, got {v}"));
             }
+        }
+        if !(self.solver.refactor_ratio > 0.0 && self.solver.refactor_ratio <= 1.0) {
+            return Err(format!(
+                "`solver.refactor_ratio` must be in (0, 1], got {}",
+                self.solver.refactor_ratio
+            ));
         }
         if self.solver.max_nonlinear_iterations == 0 {
             return Err("`solver.max_nonlinear_iterations` must be at least 1".to_string());

@@ -177,7 +177,7 @@ pub fn run_file(path: &Path, output: Option<&Path>) -> Result<RunSummary, FluidE
             report.total_seconds
         );
         let last = solver.time() >= end - 1e-9 * dt;
-        if steps % cfg.run.write_every as u64 == 0 || last {
+        if steps.is_multiple_of(cfg.run.write_every as u64) || last {
             solver.write_output(&mut writer)?;
         }
     }

@@ -117,6 +117,8 @@ pub struct StepReport {
     pub time: f64,
     pub dt: f64,
     pub picard_iterations: usize,
+    /// Numeric LU factorisations of the momentum system this step.
+    pub factorisations: usize,
     /// Final nonlinear residual relative to the right-hand side.
     pub momentum_residual: f64,
     pub assembly_seconds: f64,
@@ -891,6 +893,8 @@ impl FluidSolver {
         let tol = self.config.solver.nonlinear_tolerance;
         let max_it = self.config.solver.max_nonlinear_iterations;
         let mut first_residual = None;
+        let mut lu: Option<crate::system::Factored> = None;
+        let mut previous_residual = f64::INFINITY;
         let mut node_values = vec![0.0; base.len()];
         let sys = &self.momentum;
         for it in 0..=max_it {
@@ -947,14 +951,22 @@ impl FluidSolver {
                     tolerance: tol,
                 });
             }
-            let t1 = Instant::now();
-            let lu = sys.factor(&values).map_err(|reason| FluidError::Solve {
-                step,
-                time: t_new,
-                field: "momentum",
-                reason,
-            })?;
-            report.factor_seconds += t1.elapsed().as_secs_f64();
+            // Chord iterations: keep the factorisation while the residual
+            // falls fast enough; the defect correction below converges to
+            // the Picard fixed point with any reasonable approximate inverse.
+            if lu.is_none() || rn > self.config.solver.refactor_ratio * previous_residual {
+                let t1 = Instant::now();
+                lu = Some(sys.factor(&values).map_err(|reason| FluidError::Solve {
+                    step,
+                    time: t_new,
+                    field: "momentum",
+                    reason,
+                })?);
+                report.factor_seconds += t1.elapsed().as_secs_f64();
+                report.factorisations += 1;
+            }
+            previous_residual = rn;
+            let lu = lu.as_ref().expect("factorised above");
             let t2 = Instant::now();
             // Defect correction x += A^-1 (b - A x) rather than x = A^-1 b:
             // the same Picard step, but the correction is small, so round-off

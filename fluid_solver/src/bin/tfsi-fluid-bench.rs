@@ -44,8 +44,8 @@ fn main() -> anyhow::Result<()> {
         sizes
     };
     let steps = 4;
-    println!("| cells (nx x ny) | velocity DOFs | momentum unknowns | setup (s) | step (s) | Picard its/step | assembly | LU factor | LU solve | energy |");
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("| cells (nx x ny) | velocity DOFs | momentum unknowns | setup (s) | step (s) | Picard its/step | LU/step | assembly | LU factor | LU solve | energy |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for ny in sizes {
         let nx = 8 * ny;
         let cfg: FluidConfig = toml::from_str(CONFIG)?;
@@ -70,11 +70,13 @@ fn main() -> anyhow::Result<()> {
         }
         let penalty = PenaltyData::new(weight, vec![0.0; 2 * n], vec![300.0; n]);
         let setup = t0.elapsed().as_secs_f64();
-        let (mut total, mut its, mut asm, mut fac, mut sol, mut en) = (0.0, 0, 0.0, 0.0, 0.0, 0.0);
+        let (mut total, mut its, mut lus, mut asm, mut fac, mut sol, mut en) =
+            (0.0, 0, 0, 0.0, 0.0, 0.0, 0.0);
         for _ in 0..steps {
             let r = f.advance(0.01, &penalty)?;
             total += r.total_seconds;
             its += r.picard_iterations;
+            lus += r.factorisations;
             asm += r.assembly_seconds;
             fac += r.factor_seconds;
             sol += r.solve_seconds;
@@ -82,11 +84,12 @@ fn main() -> anyhow::Result<()> {
         }
         let s = steps as f64;
         println!(
-            "| {nx} x {ny} | {} | {} | {setup:.2} | {:.2} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            "| {nx} x {ny} | {} | {} | {setup:.2} | {:.2} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} |",
             2 * n,
             f.n_momentum_unknowns(),
             total / s,
             its as f64 / s,
+            lus as f64 / s,
             asm / s,
             fac / s,
             sol / s,
