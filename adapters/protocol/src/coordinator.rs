@@ -50,6 +50,8 @@ struct Shared {
     registrations: Mutex<BTreeMap<String, Result<Register, ProtocolError>>>,
     registered: Condvar,
     heartbeats: Mutex<HashMap<String, Instant>>,
+    /// Zenoh session id of each registered participant.
+    session_ids: Mutex<HashMap<String, String>>,
 }
 
 impl Shared {
@@ -116,6 +118,7 @@ impl Coordinator {
             registrations: Mutex::new(BTreeMap::new()),
             registered: Condvar::new(),
             heartbeats: Mutex::new(HashMap::new()),
+            session_ids: Mutex::new(HashMap::new()),
         });
 
         let s = shared.clone();
@@ -281,8 +284,26 @@ impl Coordinator {
                 known: registered,
             });
         }
+        // The fast crash check needs the participant as a direct peer; one
+        // behind a router (another host) is watched by heartbeat only.
+        let zid = self
+            .shared
+            .session_ids
+            .lock()
+            .ok()
+            .and_then(|ids| ids.get(name).cloned())
+            .filter(|zid| {
+                !zid.is_empty()
+                    && self
+                        .session
+                        .info()
+                        .peers_zid()
+                        .wait()
+                        .any(|p| p.to_string() == *zid)
+            });
         Ok(ParticipantHandle {
             name: name.to_string(),
+            direct_peer: zid,
             keys: Keys::new(&self.run, name),
             session: self.session.clone(),
             shared: self.shared.clone(),
@@ -374,6 +395,9 @@ fn on_register(shared: &Shared, run: &str, query: Query) {
     if let Ok(mut h) = shared.heartbeats.lock() {
         h.insert(name.clone(), Instant::now());
     }
+    if let (Ok(reg), Ok(mut ids)) = (&outcome, shared.session_ids.lock()) {
+        ids.insert(name.clone(), reg.zid.clone());
+    }
     if let Ok(mut regs) = shared.registrations.lock() {
         // A registration already accepted is not replaced by a refused
         // retry; a refused one is replaced by a later good one.
@@ -397,6 +421,8 @@ fn on_register(shared: &Shared, run: &str, query: Query) {
 #[derive(Clone)]
 pub struct ParticipantHandle {
     name: String,
+    /// The participant's zenoh id, if it is connected to us directly.
+    direct_peer: Option<String>,
     keys: Keys,
     session: zenoh::Session,
     shared: Arc<Shared>,
@@ -481,6 +507,33 @@ impl ParticipantHandle {
         Ok(())
     }
 
+    /// After a query ended unanswered: if the participant's zenoh session
+    /// is no longer connected to us, it is gone (exited or crashed), and
+    /// there is no point waiting for its heartbeat to time out.
+    fn lost_if_disconnected(&self, operation: Operation) -> Result<(), ProtocolError> {
+        let Some(zid) = &self.direct_peer else {
+            return Ok(());
+        };
+        let connected = self
+            .session
+            .info()
+            .peers_zid()
+            .wait()
+            .any(|p| p.to_string() == *zid);
+        if connected {
+            Ok(())
+        } else {
+            Err(ProtocolError::Lost {
+                participant: self.name.clone(),
+                operation,
+                reason: format!(
+                    "its zenoh session ({zid}) disconnected without answering \
+                     (the process exited or crashed)"
+                ),
+            })
+        }
+    }
+
     /// Send one request and wait for its reply, failing early if the
     /// participant's heartbeat stops. A query that ends with no answer at all
     /// (no handler reachable: the participant exited, or its handlers are not
@@ -553,6 +606,7 @@ impl ParticipantHandle {
                 return Err(timed_out());
             }
             self.lost_if_silent(operation)?;
+            self.lost_if_disconnected(operation)?;
             tracing::debug!(
                 participant = %self.name,
                 %operation,

@@ -234,6 +234,9 @@ pub struct Register {
     pub reads: Vec<String>,
     pub writes: Vec<String>,
     pub pid: u32,
+    /// The participant's zenoh session id, filled in by [`crate::serve`]; lets
+    /// the coordinator tell at once that a participant's session is gone.
+    pub zid: String,
     /// The participant's state at the start time, in the fields it writes
     /// (the coordinator's first iterate; empty if it has none to offer).
     pub initial: Vec<FieldData>,
@@ -260,6 +263,7 @@ impl Register {
             reads: reads.iter().map(|s| s.to_string()).collect(),
             writes: writes.iter().map(|s| s.to_string()).collect(),
             pid: std::process::id(),
+            zid: String::new(),
             initial: Vec::new(),
         }
     }

@@ -247,7 +247,8 @@ fn register<P: Participant>(
     options: &ServeOptions,
     participant: &P,
 ) -> Result<(), ProtocolError> {
-    let registration = participant.registration();
+    let mut registration = participant.registration();
+    registration.zid = session.zid().to_string();
     if registration.participant != name {
         return Err(ProtocolError::Rejected {
             participant: name.to_string(),

@@ -135,11 +135,9 @@ fn fake_participant(
             thread::sleep(Duration::from_millis(200));
         }
     });
-    let ack = raw_register(
-        &session,
-        &keys.register,
-        encode(&registration(run, name)).unwrap(),
-    );
+    let mut reg = registration(run, name);
+    reg.zid = session.zid().to_string();
+    let ack = raw_register(&session, &keys.register, encode(&reg).unwrap());
     assert_eq!(decode::<RegisterAck>(&ack).unwrap(), RegisterAck::Accepted);
     (session, beating)
 }
@@ -173,8 +171,10 @@ fn a_participant_whose_session_dies_mid_request_is_lost_quickly() {
         ProtocolError::Lost { participant, .. } => assert_eq!(participant, "solid"),
         other => panic!("expected Lost, got {other:?}"),
     }
-    // lost_after is 2 s in the test coordinator; the timeout was 60 s.
-    assert!(elapsed < Duration::from_secs(4), "{elapsed:?}");
+    eprintln!("dropped session reported lost after {elapsed:?}: {err}");
+    // Faster than lost_after (2 s): the closed session itself is noticed.
+    assert!(err.to_string().contains("disconnected"), "{err}");
+    assert!(elapsed < Duration::from_millis(1500), "{elapsed:?}");
 }
 
 #[test]
@@ -206,6 +206,7 @@ fn a_frozen_participant_is_lost_when_its_heartbeat_stops() {
         }
         other => panic!("expected Lost, got {other:?}"),
     }
+    eprintln!("frozen participant reported lost after {elapsed:?}: {err}");
     assert!(
         elapsed >= Duration::from_millis(1500) && elapsed < Duration::from_secs(4),
         "{elapsed:?}"
@@ -380,4 +381,78 @@ fn a_registration_that_never_comes_times_out_naming_the_missing() {
         c.participant("solid"),
         Err(ProtocolError::NotRegistered { .. })
     ));
+}
+
+/// Run as a child process by `a_killed_participant_process_is_lost_quickly`
+/// (this test binary re-executed with `--ignored --exact`): serves as
+/// `solid` with an advance that takes far longer than the test waits.
+#[test]
+#[ignore = "child process of a_killed_participant_process_is_lost_quickly"]
+fn child_participant_process() {
+    let (Ok(run), Ok(connect)) = (
+        std::env::var(tfsi_protocol::ENV_RUN),
+        std::env::var(tfsi_protocol::ENV_CONNECT),
+    ) else {
+        panic!("run only as the child of a_killed_participant_process_is_lost_quickly");
+    };
+    struct Stuck(Register);
+    impl Participant for Stuck {
+        fn registration(&self) -> Register {
+            self.0.clone()
+        }
+        fn advance(&mut self, _: &AdvanceRequest) -> Result<Vec<FieldData>, String> {
+            thread::sleep(Duration::from_secs(60));
+            Ok(vec![])
+        }
+        fn commit(&mut self, _: u64, _: f64) -> Result<(), String> {
+            Ok(())
+        }
+        fn finish(&mut self) -> Result<(), String> {
+            Ok(())
+        }
+    }
+    let mut options =
+        tfsi_protocol::ServeOptions::new(tfsi_protocol::network::parse_endpoint_list(&connect));
+    options.heartbeat_interval = Duration::from_millis(200);
+    let reg = registration(&run, "solid");
+    serve(&options, &run, "solid", Stuck(reg)).unwrap();
+}
+
+#[test]
+fn a_killed_participant_process_is_lost_quickly() {
+    let run = run_id("sigkill");
+    let c = coordinator(&run);
+    let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["--ignored", "--exact", "child_participant_process"])
+        .env(tfsi_protocol::ENV_RUN, &run)
+        .env(tfsi_protocol::ENV_CONNECT, c.connect_env())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let regs = c
+        .wait_for_registrations(&["solid"], Duration::from_secs(20))
+        .unwrap();
+    assert_eq!(regs[0].pid, child.id(), "registered by the child process");
+    let h = c.participant("solid").unwrap();
+    let pid = child.id();
+    let killer = thread::spawn(move || {
+        thread::sleep(Duration::from_millis(500));
+        child.kill().unwrap(); // SIGKILL: no cleanup runs in the child
+        child.wait().unwrap()
+    });
+    let start = Instant::now();
+    let err = h.advance(&request(), Duration::from_secs(60)).unwrap_err();
+    let elapsed = start.elapsed();
+    let status = killer.join().unwrap();
+    assert!(!status.success(), "child {pid} was not killed: {status}");
+    match &err {
+        ProtocolError::Lost { participant, .. } => assert_eq!(participant, "solid"),
+        other => panic!("expected Lost, got {other:?}"),
+    }
+    eprintln!("killed participant reported lost after {elapsed:?}: {err}");
+    // Killed at 0.5 s; noticed by the closed connection, before lost_after
+    // (2 s) and long before the request timeout (60 s).
+    assert!(err.to_string().contains("disconnected"), "{err}");
+    assert!(elapsed < Duration::from_secs(2), "{elapsed:?}");
 }
