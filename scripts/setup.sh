@@ -23,3 +23,10 @@ setup_meshio() {
             || python3 -m pip install -q --break-system-packages meshio
     fi
 }
+
+# OpenFOAM (Debian's v1912), its headers and the TFSI adapter library, for
+# the OpenFOAM fluid backend and its tests (adapters/openfoam/build.sh does
+# all of it and is quick when up to date).
+setup_openfoam() {
+    "$(dirname "${BASH_SOURCE[0]}")/../adapters/openfoam/build.sh" >/dev/null
+}

@@ -6,6 +6,9 @@ cd "$(dirname "$0")/.."
 source scripts/setup.sh
 setup_rust
 setup_meshio
+setup_openfoam
+# The OpenFOAM tests fail (rather than skip) when OpenFOAM is missing.
+export TFSI_REQUIRE_OPENFOAM=1
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings
 cargo test --workspace

@@ -1,0 +1,95 @@
+#!/usr/bin/env bash
+# Run OpenFOAM as the fluid participant of a coupled run.
+#
+# Usage: adapters/openfoam/run_participant.sh <prepared_case_dir> [np]
+#   The coordinator spawns this with TFSI_ZENOH_CONNECT, TFSI_RUN and
+#   TFSI_PARTICIPANT set and stdout/stderr going to the run's
+#   logs/fluid.log. np > 1 runs decomposePar and mpirun -np <np> ... -parallel.
+# Env:  TFSI_OPENFOAM_LIB_DIR  use the adapter library in this folder and do
+#                              not build it (default: build.sh's cache, rebuilt
+#                              when older than its sources)
+#       TFSI_CACHE             cache root (default ~/.cache/tfsi)
+set -uo pipefail
+
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+repo="$(cd "$here/../.." && pwd)"
+log="$(readlink -f /proc/$$/fd/1 2>/dev/null || echo "this participant's output")"
+case "$log" in /dev/*|pipe:*|socket:*) log="this participant's output" ;; esac
+say() { echo "openfoam participant: $*" >&2; }
+die() { echo "openfoam participant: error: $*" >&2; exit 1; }
+
+[ $# -ge 1 ] && [ $# -le 2 ] || die "usage: run_participant.sh <prepared_case_dir> [np]"
+[ -d "$1" ] || die "case folder '$1' does not exist; prepare it with adapters/openfoam/prepare_case.sh"
+case_dir="$(cd "$1" && pwd)"
+np="${2:-1}"
+[[ "$np" =~ ^[1-9][0-9]*$ ]] || die "np must be a positive integer, got '$np'"
+for f in system/controlDict system/fvSolution system/fvSchemes constant/transportProperties; do
+    [ -f "$case_dir/$f" ] || die "the case $case_dir has no $f; prepare it with adapters/openfoam/prepare_case.sh"
+done
+for v in TFSI_ZENOH_CONNECT TFSI_RUN TFSI_PARTICIPANT; do
+    [ -n "${!v:-}" ] || die "$v is not set; the coordinator sets it when it launches the fluid"
+done
+command -v buoyantBoussinesqPimpleFoam >/dev/null 2>&1 \
+    || die "OpenFOAM is not installed (apt-get install openfoam, or adapters/openfoam/build.sh as root)"
+
+# The adapter library, rebuilt when older than any of its sources.
+if [ -n "${TFSI_OPENFOAM_LIB_DIR:-}" ]; then
+    lib_dir="$TFSI_OPENFOAM_LIB_DIR"
+else
+    lib_dir="${TFSI_CACHE:-$HOME/.cache/tfsi}/openfoam/lib"
+    lib="$lib_dir/libtfsiFoam.so"
+    if [ ! -f "$lib" ] || [ -n "$(find "$here/src" "$here/bridge/src" "$here/bridge/Cargo.toml" \
+            "$repo/adapters/protocol/src" "$here/build.sh" -newer "$lib" -print -quit 2>/dev/null)" ]; then
+        say "building the adapter (adapters/openfoam/build.sh)"
+        "$here/build.sh" >&2 || die "adapters/openfoam/build.sh failed; its output is above in $log"
+    fi
+fi
+[ -f "$lib_dir/libtfsiFoam.so" ] \
+    || die "no adapter library $lib_dir/libtfsiFoam.so; build it with adapters/openfoam/build.sh"
+
+export RUST_LOG="${RUST_LOG:-info}"
+export WM_PROJECT_DIR="${WM_PROJECT_DIR:-/usr/share/openfoam}"
+export LD_LIBRARY_PATH="$lib_dir${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+cd "$case_dir"
+
+if [ ! -f constant/polyMesh/faces ] && [ ! -f constant/polyMesh/faces.gz ]; then
+    say "blockMesh"
+    blockMesh -case "$case_dir" || die "blockMesh failed in $case_dir; its output is above in $log"
+fi
+
+child=""
+forward() { [ -n "$child" ] && kill -TERM "$child" 2>/dev/null; }
+trap forward TERM INT HUP
+
+if [ "$np" -gt 1 ]; then
+    command -v mpirun >/dev/null 2>&1 || die "mpirun not found (Debian's openfoam package brings OpenMPI)"
+    cat > system/decomposeParDict <<EOF
+FoamFile { version 2.0; format ascii; class dictionary; object decomposeParDict; }
+numberOfSubdomains $np;
+method scotch;
+EOF
+    say "decomposePar into $np subdomains"
+    decomposePar -force -case "$case_dir" || die "decomposePar failed in $case_dir; its output is above in $log"
+    root_flag=()
+    [ "$(id -u)" = 0 ] && root_flag=(--allow-run-as-root)
+    say "mpirun -np $np buoyantBoussinesqPimpleFoam -parallel"
+    mpirun -np "$np" "${root_flag[@]}" --oversubscribe \
+        -x LD_LIBRARY_PATH -x WM_PROJECT_DIR -x TFSI_ZENOH_CONNECT -x TFSI_RUN -x TFSI_PARTICIPANT \
+        -x RUST_LOG \
+        buoyantBoussinesqPimpleFoam -case "$case_dir" -parallel &
+else
+    say "buoyantBoussinesqPimpleFoam in $case_dir"
+    buoyantBoussinesqPimpleFoam -case "$case_dir" &
+fi
+child=$!
+wait "$child"
+status=$?
+# A trapped signal interrupts wait; wait again for the real exit status.
+while kill -0 "$child" 2>/dev/null; do wait "$child"; status=$?; done
+if [ "$status" -ne 0 ]; then
+    die "buoyantBoussinesqPimpleFoam exited with status $status in $case_dir; its output is above in $log"
+fi
+if [ "$np" -gt 1 ]; then
+    reconstructPar -case "$case_dir" >/dev/null 2>&1 || say "warning: reconstructPar failed in $case_dir (the processor* folders hold the results)"
+fi
+say "done"

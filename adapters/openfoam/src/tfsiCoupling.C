@@ -1,0 +1,690 @@
+#include "tfsiCoupling.H"
+#include "tfsiBridge.h"
+#include "tfsiPenaltyData.H"
+#include "fixedGradientFvPatchFields.H"
+#include "addToRunTimeSelectionTable.H"
+
+namespace Foam
+{
+namespace functionObjects
+{
+    defineTypeNameAndDebug(tfsiCoupling, 0);
+    addToRunTimeSelectionTable(functionObject, tfsiCoupling, dictionary);
+}
+}
+
+namespace
+{
+
+const std::size_t messageSize = 8192;
+
+double secondsSince(std::chrono::steady_clock::time_point t0)
+{
+    return std::chrono::duration<double>
+    (
+        std::chrono::steady_clock::now() - t0
+    ).count();
+}
+
+// fixedGradient patches (fixedFluxPressure among them) keep a gradient that
+// `==` does not restore; copy it explicitly. Surface fields have none.
+template<class Type>
+void saveGradients
+(
+    const Foam::FieldField<Foam::fvPatchField, Type>& bf,
+    Foam::List<Foam::Field<Type>>& g
+)
+{
+    g.setSize(bf.size());
+    forAll(bf, patchi)
+    {
+        if (Foam::isA<Foam::fixedGradientFvPatchField<Type>>(bf[patchi]))
+        {
+            g[patchi] = Foam::refCast<const Foam::fixedGradientFvPatchField<Type>>
+            (
+                bf[patchi]
+            ).gradient();
+        }
+    }
+}
+
+template<class Type>
+void restoreGradients
+(
+    Foam::FieldField<Foam::fvPatchField, Type>& bf,
+    const Foam::List<Foam::Field<Type>>& g
+)
+{
+    forAll(bf, patchi)
+    {
+        if (Foam::isA<Foam::fixedGradientFvPatchField<Type>>(bf[patchi]))
+        {
+            Foam::refCast<Foam::fixedGradientFvPatchField<Type>>
+            (
+                bf[patchi]
+            ).gradient() = g[patchi];
+        }
+    }
+}
+
+template<class Type>
+void saveGradients
+(
+    const Foam::FieldField<Foam::fvsPatchField, Type>&,
+    Foam::List<Foam::Field<Type>>& g
+)
+{
+    g.clear();
+}
+
+template<class Type>
+void restoreGradients
+(
+    Foam::FieldField<Foam::fvsPatchField, Type>&,
+    const Foam::List<Foam::Field<Type>>&
+)
+{}
+
+template<class Boundary, class Type>
+void saveBoundary(const Boundary& bf, Foam::List<Foam::Field<Type>>& values)
+{
+    values.setSize(bf.size());
+    forAll(bf, patchi)
+    {
+        values[patchi] = bf[patchi];
+    }
+}
+
+template<class Boundary, class Type>
+void restoreBoundary(Boundary& bf, const Foam::List<Foam::Field<Type>>& values)
+{
+    forAll(bf, patchi)
+    {
+        bf[patchi] == values[patchi];
+    }
+}
+
+} // namespace
+
+
+// * * * * * * * * * * * * * * * * FieldState  * * * * * * * * * * * * * * * //
+
+template<class GeoField>
+void Foam::functionObjects::FieldState<GeoField>::save(const GeoField& f)
+{
+    internal_ = f.primitiveField();
+    saveBoundary(f.boundaryField(), boundary_);
+    saveGradients(f.boundaryField(), gradients_);
+    hasOld_ = f.nOldTimes() > 0;
+    if (f.nOldTimes() > 1)
+    {
+        FatalErrorInFunction
+            << "field " << f.name() << " keeps " << f.nOldTimes()
+            << " old time levels; the coupling rewinds one: use the Euler"
+            << " ddtScheme" << exit(FatalError);
+    }
+    if (hasOld_)
+    {
+        const GeoField& o = f.oldTime();
+        oldInternal_ = o.primitiveField();
+        saveBoundary(o.boundaryField(), oldBoundary_);
+        saveGradients(o.boundaryField(), oldGradients_);
+    }
+}
+
+
+template<class GeoField>
+void Foam::functionObjects::FieldState<GeoField>::restore(GeoField& f) const
+{
+    // The time has been set back already, so this assignment stores the
+    // (discarded) current values as old time first; old time follows.
+    f.primitiveFieldRef() = internal_;
+    restoreBoundary(f.boundaryFieldRef(), boundary_);
+    restoreGradients(f.boundaryFieldRef(), gradients_);
+    if (hasOld_)
+    {
+        GeoField& o = f.oldTime();
+        o.primitiveFieldRef() = oldInternal_;
+        restoreBoundary(o.boundaryFieldRef(), oldBoundary_);
+        restoreGradients(o.boundaryFieldRef(), oldGradients_);
+    }
+}
+
+
+// * * * * * * * * * * * * * * * * tfsiCoupling * * * * * * * * * * * * * * //
+
+Foam::functionObjects::tfsiCoupling::tfsiCoupling
+(
+    const word& name,
+    const Time& runTime,
+    const dictionary& dict
+)
+:
+    fvMeshFunctionObject(name, runTime, dict),
+    rho_(1),
+    UName_("U"),
+    TName_("T"),
+    pName_("p"),
+    checkpointNames_(),
+    cells_(mesh_.nCells()),
+    checkpointTime_(runTime.value()),
+    checkpointIndex_(runTime.timeIndex()),
+    solving_(false),
+    step_(0),
+    ended_(false),
+    stepsCommitted_(0),
+    solveStart_(clock::now()),
+    adapterSeconds_(0)
+{
+    read(dict);
+
+    solidFraction_.reset
+    (
+        new volScalarField
+        (
+            IOobject
+            (
+                "solidFraction",
+                runTime.timeName(),
+                mesh_,
+                IOobject::NO_READ,
+                IOobject::AUTO_WRITE
+            ),
+            mesh_,
+            dimensionedScalar(dimless, Zero)
+        )
+    );
+
+    // The coordinator decides when the run ends (finish); a run that reached
+    // endTime would call us in Time::run's "finished" branch, where a rewind
+    // is ignored.
+    time().setEndTime(runTime.value() + 1e9*runTime.deltaTValue());
+
+    startBridge();
+    saveCheckpoint();
+    serve();
+}
+
+
+bool Foam::functionObjects::tfsiCoupling::read(const dictionary& dict)
+{
+    fvMeshFunctionObject::read(dict);
+    rho_ = dict.get<scalar>("rho");
+    if (!(rho_ > 0))
+    {
+        FatalIOErrorInFunction(dict)
+            << "rho must be positive (kg/m3), got " << rho_
+            << exit(FatalIOError);
+    }
+    UName_ = dict.lookupOrDefault<word>("U", "U");
+    TName_ = dict.lookupOrDefault<word>("T", "T");
+    pName_ = dict.lookupOrDefault<word>("p", "p");
+    checkpointNames_ = dict.lookupOrDefault<wordList>
+    (
+        "checkpointFields",
+        wordList({"U", "p_rgh", "T", "p", "rhok", "alphat", "phi"})
+    );
+    return true;
+}
+
+
+void Foam::functionObjects::tfsiCoupling::startBridge()
+{
+    if (mesh_.nSolutionD() != 2 || mesh_.geometricD()[vector::Z] != -1)
+    {
+        FatalErrorInFunction
+            << "tfsiCoupling couples 2D cases only: one cell thick in z with"
+            << " empty front and back patches (solution directions "
+            << mesh_.solutionD() << ")" << exit(FatalError);
+    }
+
+    // Each cell is represented by its face at the minimum z.
+    const faceList& faces = mesh_.faces();
+    const pointField& points = mesh_.points();
+    const vectorField& Sf = mesh_.faceAreas();
+    const vectorField& Cf = mesh_.faceCentres();
+    const cellList& cellFaces = mesh_.cells();
+
+    labelList pointMap(mesh_.nPoints(), -1);
+    DynamicList<point> localPoints;
+    labelList offsets(mesh_.nCells() + 1, 0);
+    DynamicList<label> nodes;
+    forAll(cellFaces, celli)
+    {
+        label bottom = -1;
+        scalar zMin = GREAT;
+        for (const label facei : cellFaces[celli])
+        {
+            const vector& s = Sf[facei];
+            if (mag(s.z()) > 0.5*mag(s) && Cf[facei].z() < zMin)
+            {
+                zMin = Cf[facei].z();
+                bottom = facei;
+            }
+        }
+        if (bottom < 0)
+        {
+            FatalErrorInFunction
+                << "cell " << celli << " has no face normal to z"
+                << exit(FatalError);
+        }
+        face f(faces[bottom]);
+        if (Sf[bottom].z() < 0)
+        {
+            f.flip();
+        }
+        offsets[celli] = nodes.size();
+        for (const label pointi : f)
+        {
+            if (pointMap[pointi] < 0)
+            {
+                pointMap[pointi] = localPoints.size();
+                localPoints.append(points[pointi]);
+            }
+            nodes.append(pointMap[pointi]);
+        }
+    }
+    offsets[mesh_.nCells()] = nodes.size();
+
+    List<pointField> allPoints(Pstream::nProcs());
+    List<labelList> allOffsets(Pstream::nProcs());
+    List<labelList> allNodes(Pstream::nProcs());
+    allPoints[Pstream::myProcNo()] = localPoints;
+    allOffsets[Pstream::myProcNo()] = offsets;
+    allNodes[Pstream::myProcNo()] = nodes;
+    Pstream::gatherList(allPoints);
+    Pstream::gatherList(allOffsets);
+    Pstream::gatherList(allNodes);
+
+    string error;
+    if (Pstream::master())
+    {
+        std::vector<double> xy;
+        std::vector<uint64_t> flatOffsets(1, 0);
+        std::vector<uint64_t> flatNodes;
+        forAll(allPoints, proci)
+        {
+            const uint64_t pointBase = xy.size()/2;
+            for (const point& p : allPoints[proci])
+            {
+                xy.push_back(p.x());
+                xy.push_back(p.y());
+            }
+            const labelList& o = allOffsets[proci];
+            for (label c = 0; c + 1 < o.size(); ++c)
+            {
+                for (label k = o[c]; k < o[c + 1]; ++k)
+                {
+                    flatNodes.push_back(pointBase + allNodes[proci][k]);
+                }
+                flatOffsets.push_back(flatNodes.size());
+            }
+        }
+        char message[messageSize];
+        if
+        (
+            tfsi_bridge_start
+            (
+                xy.size()/2, xy.data(),
+                flatOffsets.size() - 1, flatOffsets.data(), flatNodes.data(),
+                message, messageSize
+            ) != 0
+        )
+        {
+            error = message;
+        }
+        else
+        {
+            Info<< "tfsiCoupling: serving " << cells_.size() << " cells ("
+                << Pstream::nProcs() << " rank(s)) to the coordinator" << endl;
+        }
+    }
+    Pstream::scatter(error);
+    if (!error.empty())
+    {
+        FatalErrorInFunction
+            << "cannot start the coupling bridge: " << error.c_str()
+            << exit(FatalError);
+    }
+}
+
+
+void Foam::functionObjects::tfsiCoupling::saveCheckpoint()
+{
+    if (scalarStates_.empty() && vectorStates_.empty() && fluxStates_.empty())
+    {
+        for (const word& n : checkpointNames_)
+        {
+            if (mesh_.foundObject<volScalarField>(n))
+            {
+                scalarStates_.append(new FieldState<volScalarField>(n));
+            }
+            else if (mesh_.foundObject<volVectorField>(n))
+            {
+                vectorStates_.append(new FieldState<volVectorField>(n));
+            }
+            else if (mesh_.foundObject<surfaceScalarField>(n))
+            {
+                fluxStates_.append(new FieldState<surfaceScalarField>(n));
+            }
+            else
+            {
+                Info<< "tfsiCoupling: no field " << n << " to checkpoint"
+                    << endl;
+            }
+        }
+    }
+    for (FieldState<volScalarField>& s : scalarStates_)
+    {
+        s.save(mesh_.lookupObject<volScalarField>(s.name()));
+    }
+    for (FieldState<volVectorField>& s : vectorStates_)
+    {
+        s.save(mesh_.lookupObject<volVectorField>(s.name()));
+    }
+    for (FieldState<surfaceScalarField>& s : fluxStates_)
+    {
+        s.save(mesh_.lookupObject<surfaceScalarField>(s.name()));
+    }
+    checkpointTime_ = time_.value();
+    checkpointIndex_ = time_.timeIndex();
+}
+
+
+void Foam::functionObjects::tfsiCoupling::restoreCheckpoint()
+{
+    // Time first: assigning a field then sees a new time index and moves
+    // its values to old time, which the saved old time then overwrites.
+    time().setTime(checkpointTime_, checkpointIndex_);
+    for (const FieldState<volScalarField>& s : scalarStates_)
+    {
+        s.restore(mesh_.lookupObjectRef<volScalarField>(s.name()));
+    }
+    for (const FieldState<volVectorField>& s : vectorStates_)
+    {
+        s.restore(mesh_.lookupObjectRef<volVectorField>(s.name()));
+    }
+    for (const FieldState<surfaceScalarField>& s : fluxStates_)
+    {
+        s.restore(mesh_.lookupObjectRef<surfaceScalarField>(s.name()));
+    }
+}
+
+
+void Foam::functionObjects::tfsiCoupling::replyOk()
+{
+    if (Pstream::master())
+    {
+        char message[messageSize];
+        if (tfsi_bridge_reply_ok(message, messageSize) != 0)
+        {
+            FatalErrorInFunction
+                << "cannot answer the coordinator: " << message
+                << exit(FatalError);
+        }
+    }
+}
+
+
+void Foam::functionObjects::tfsiCoupling::replyFailed(const string& problem)
+{
+    Info<< "tfsiCoupling: refusing the request: " << problem.c_str() << endl;
+    if (Pstream::master())
+    {
+        char message[messageSize];
+        if (tfsi_bridge_reply_failed(problem.c_str(), message, messageSize) != 0)
+        {
+            FatalErrorInFunction
+                << "cannot answer the coordinator: " << message
+                << exit(FatalError);
+        }
+    }
+}
+
+
+void Foam::functionObjects::tfsiCoupling::replyAdvance(double solveSeconds)
+{
+    const clock::time_point t0 = clock::now();
+    const volVectorField& U = mesh_.lookupObject<volVectorField>(UName_);
+    const volScalarField& T = mesh_.lookupObject<volScalarField>(TName_);
+    const volScalarField& p = mesh_.lookupObject<volScalarField>(pName_);
+
+    const scalarField ux(U.primitiveField().component(vector::X));
+    const scalarField uy(U.primitiveField().component(vector::Y));
+    const scalarField pressure(rho_*p.primitiveField());
+    List<scalar> allUx, allUy, allT, allP;
+    cells_.gather(ux, allUx);
+    cells_.gather(uy, allUy);
+    cells_.gather(T.primitiveField(), allT);
+    cells_.gather(pressure, allP);
+
+    if (Pstream::master())
+    {
+        const label n = cells_.size();
+        std::vector<double> velocity(2*n);
+        for (label i = 0; i < n; ++i)
+        {
+            velocity[2*i] = allUx[i];
+            velocity[2*i + 1] = allUy[i];
+        }
+        char message[messageSize];
+        if
+        (
+            tfsi_bridge_reply_advance
+            (
+                n, velocity.data(), allT.cdata(), allP.cdata(), solveSeconds,
+                adapterSeconds_ + secondsSince(t0), message, messageSize
+            ) != 0
+        )
+        {
+            FatalErrorInFunction
+                << "cannot answer the coordinator: " << message
+                << exit(FatalError);
+        }
+    }
+}
+
+
+bool Foam::functionObjects::tfsiCoupling::serve()
+{
+    const label nLocal = mesh_.nCells();
+    const label nAll = cells_.size();
+    const scalar dt = time_.deltaTValue();
+    while (true)
+    {
+        List<scalar> header(5, Zero);
+        string error;
+        List<scalar> allChi, allUx, allUy, allT, allFraction;
+        if (Pstream::master())
+        {
+            List<scalar> chi(nAll), u(2*nAll), T(nAll), fraction(nAll);
+            TfsiRequest req = {0, 0, 0, 0, 0};
+            char message[messageSize];
+            const int kind = tfsi_bridge_wait
+            (
+                &req, nAll, chi.data(), u.data(), T.data(), fraction.data(),
+                message, messageSize
+            );
+            header[0] = kind;
+            header[1] = req.iteration;
+            header[2] = req.step;
+            header[3] = req.t;
+            header[4] = req.dt;
+            if (kind == TFSI_ERROR)
+            {
+                error = message;
+            }
+            else if (kind == TFSI_ADVANCE)
+            {
+                allChi.transfer(chi);
+                allT.transfer(T);
+                allFraction.transfer(fraction);
+                allUx.setSize(nAll);
+                allUy.setSize(nAll);
+                for (label i = 0; i < nAll; ++i)
+                {
+                    allUx[i] = u[2*i];
+                    allUy[i] = u[2*i + 1];
+                }
+            }
+        }
+        Pstream::scatter(header);
+        Pstream::scatter(error);
+        const clock::time_point t0 = clock::now();
+        const int kind = int(header[0]);
+        const uint64_t step = uint64_t(header[2]);
+        const scalar t = header[3];
+        const scalar tTolerance = 1e-6*dt + 1e-12*mag(t);
+
+        if (kind == TFSI_ERROR)
+        {
+            FatalErrorInFunction
+                << "the coupling session ended: " << error.c_str()
+                << exit(FatalError);
+        }
+        else if (kind == TFSI_ADVANCE)
+        {
+            OStringStream problem;
+            if (mag(header[4] - dt) > 1e-9*dt)
+            {
+                problem << "the request's dt " << header[4]
+                    << " s differs from the case's deltaT " << dt
+                    << " s; prepare the case with the coordinator's dt"
+                    << " (adapters/openfoam/prepare_case.sh)";
+            }
+            else if (solving_ && step != step_)
+            {
+                problem << "advance of step " << label(step)
+                    << " while step " << label(step_)
+                    << " is not committed";
+            }
+            else if (mag(t - checkpointTime_) > tTolerance)
+            {
+                problem << "advance of step " << label(step) << " from t = "
+                    << t << " s, but OpenFOAM's checkpoint is at t = "
+                    << checkpointTime_ << " s";
+            }
+            if (!problem.str().empty())
+            {
+                replyFailed(problem.str());
+                continue;
+            }
+            if (solving_)
+            {
+                restoreCheckpoint();
+            }
+            solving_ = true;
+            step_ = step;
+
+            scalarField chi(nLocal), ux(nLocal), uy(nLocal), T(nLocal);
+            scalarField fraction(nLocal);
+            cells_.scatter(allChi, chi);
+            cells_.scatter(allUx, ux);
+            cells_.scatter(allUy, uy);
+            cells_.scatter(allT, T);
+            cells_.scatter(allFraction, fraction);
+            tfsi::PenaltyData& d = tfsi::PenaltyData::get();
+            d.chi.transfer(chi);
+            d.velocity.setSize(nLocal);
+            forAll(d.velocity, i)
+            {
+                d.velocity[i] = vector(ux[i], uy[i], 0);
+            }
+            d.temperature.transfer(T);
+            d.ready = true;
+            solidFraction_->primitiveFieldRef() = fraction;
+            solidFraction_->correctBoundaryConditions();
+
+            adapterSeconds_ = secondsSince(t0);
+            solveStart_ = clock::now();
+            return true;
+        }
+        else if (kind == TFSI_COMMIT)
+        {
+            OStringStream problem;
+            if (!solving_ || step != step_)
+            {
+                problem << "commit of step " << label(step)
+                    << " that was not advanced";
+            }
+            else if (mag(t - time_.value()) > tTolerance)
+            {
+                problem << "commit of step " << label(step) << " at t = " << t
+                    << " s, but the step ends at t = " << time_.value()
+                    << " s";
+            }
+            if (!problem.str().empty())
+            {
+                replyFailed(problem.str());
+                continue;
+            }
+            saveCheckpoint();
+            solving_ = false;
+            ++stepsCommitted_;
+            replyOk();
+        }
+        else if (kind == TFSI_FINISH)
+        {
+            if (solving_)
+            {
+                // The last advance was not accepted: end on the committed state.
+                restoreCheckpoint();
+                solving_ = false;
+            }
+            if (stepsCommitted_ > 0)
+            {
+                time().writeNow();
+            }
+            time().setEndTime(time_.value());
+            ended_ = true;
+            Info<< "tfsiCoupling: finished after " << stepsCommitted_
+                << " committed step(s) at t = " << time_.value() << endl;
+            replyOk();
+            if (Pstream::master())
+            {
+                char message[messageSize];
+                if (tfsi_bridge_join(message, messageSize) != 0)
+                {
+                    WarningInFunction
+                        << "closing the coupling session: " << message << endl;
+                }
+            }
+            return false;
+        }
+        else
+        {
+            FatalErrorInFunction
+                << "unknown request kind " << kind << exit(FatalError);
+        }
+    }
+}
+
+
+bool Foam::functionObjects::tfsiCoupling::execute()
+{
+    if (ended_)
+    {
+        return true;
+    }
+    if (!solving_)
+    {
+        FatalErrorInFunction
+            << "OpenFOAM took a time step the coordinator did not ask for"
+            << exit(FatalError);
+    }
+    replyAdvance(secondsSince(solveStart_));
+    serve();
+    return true;
+}
+
+
+bool Foam::functionObjects::tfsiCoupling::write()
+{
+    return true;
+}
+
+
+bool Foam::functionObjects::tfsiCoupling::end()
+{
+    return true;
+}
