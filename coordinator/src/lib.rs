@@ -1,4 +1,18 @@
-//! TFSI coordinator: fixed-point coupling, L2 transfer, launch, MCAP log and replay
-pub mod transfer;
+//! `tfsi-coordinator`: the coupling of a thermo-elastic solid and a fluid by
+//! the fictitious-domain method (DESIGN §3-§9).
+//!
+//! - [`config`]: the case file (tfsi.toml);
+//! - [`transfer`]: the L2 (mortar) transfer between non-matching meshes;
+//! - [`acceleration`]: constant, Aitken and IQN-ILS fixed-point acceleration;
+//! - [`coupling`]: the staggered fixed-point loop over participants;
+//! - [`run`], [`launch`], [`check`]: `coordinator up` and `check`;
+//! - [`record`]: the MCAP record, steps.csv and replay.
+
 pub mod acceleration;
+pub mod check;
 pub mod config;
+pub mod coupling;
+pub mod launch;
+pub mod record;
+pub mod run;
+pub mod transfer;

@@ -26,6 +26,7 @@
 pub mod config;
 pub mod error;
 pub mod obstacle;
+pub mod participant;
 pub mod run;
 pub mod solver;
 pub mod space;

@@ -181,6 +181,8 @@ pub struct FluidSolver {
     saved: Option<State>,
     /// The last step's penalty data, per mesh node.
     penalty: PenaltyData,
+    /// Solid fraction for outputs when the coupling supplies it.
+    solid_fraction_override: Option<Vec<f64>>,
     out_velocity: Vec<f64>,
     out_temperature: Vec<f64>,
 }
@@ -423,6 +425,7 @@ impl FluidSolver {
             state,
             saved: None,
             penalty,
+            solid_fraction_override: None,
             out_velocity: Vec::new(),
             out_temperature: Vec::new(),
         };
@@ -593,8 +596,18 @@ impl FluidSolver {
         &self.penalty
     }
 
-    /// solid_fraction_i = weight_i / integral of w_i, from the last step's penalty.
+    /// Report `fraction` as the solid fraction in outputs (a coupled run
+    /// gets it from the transfer, whose weights come from another basis).
+    pub fn set_solid_fraction(&mut self, fraction: Vec<f64>) {
+        self.solid_fraction_override = Some(fraction);
+    }
+
+    /// solid_fraction_i = weight_i / integral of w_i, from the last step's
+    /// penalty (or the fraction set by [`set_solid_fraction`](Self::set_solid_fraction)).
     pub fn solid_fraction(&self) -> Vec<f64> {
+        if let Some(f) = &self.solid_fraction_override {
+            return f.clone();
+        }
         self.penalty
             .weight
             .iter()

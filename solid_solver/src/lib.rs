@@ -9,6 +9,7 @@ pub mod config;
 pub mod material;
 pub mod model;
 pub mod output;
+pub mod participant;
 pub mod solver;
 pub mod standalone;
 

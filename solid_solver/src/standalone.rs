@@ -51,3 +51,20 @@ pub fn run(path: &Path, output: Option<PathBuf>) -> Result<State, SolidError> {
     info!("output written to {}", out_dir.display());
     Ok(solver.state().clone())
 }
+
+/// Validate a config and its mesh (boundary names, dimensions, materials)
+/// without solving; returns a one-line summary.
+pub fn check(path: &Path) -> Result<String, SolidError> {
+    let config = SolidConfig::from_file(path)?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mesh = config.mesh.load(base)?;
+    let summary = format!(
+        "ok: {} nodes, {} cells ({}D), analysis {:?}",
+        mesh.n_points(),
+        mesh.n_cells(),
+        mesh.dim,
+        config.time.analysis
+    );
+    SolidSolver::new(config, mesh)?;
+    Ok(summary)
+}

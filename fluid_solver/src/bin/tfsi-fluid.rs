@@ -35,6 +35,15 @@ enum Command {
     },
     /// Validate a case without running it.
     Check { config: PathBuf },
+    /// Take part in a coupled run (started by `coordinator up`; reads
+    /// TFSI_ZENOH_CONNECT, TFSI_RUN and TFSI_PARTICIPANT from the environment).
+    Participant {
+        /// The fluid config written by the coordinator from [fluid].
+        config: PathBuf,
+        /// Directory for fluid.pvd and fluid/*.vtu.
+        #[arg(long)]
+        output: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -69,6 +78,15 @@ fn main() -> ExitCode {
             );
             Ok(())
         }),
+        Command::Participant { config, output } => {
+            return match participant(&config, &output) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("tfsi-fluid: error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -77,4 +95,21 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn participant(config: &std::path::Path, output: &std::path::Path) -> Result<(), String> {
+    use tfsi_protocol::{ENV_PARTICIPANT, ENV_RUN};
+    let run = std::env::var(ENV_RUN)
+        .map_err(|_| format!("{ENV_RUN} is not set (the coordinator sets it)"))?;
+    let name = std::env::var(ENV_PARTICIPANT).unwrap_or_else(|_| "fluid".to_string());
+    let p = tfsi_fluid::participant::FluidParticipant::new(config, output, &run, &name)
+        .map_err(|e| e.to_string())?;
+    let options = tfsi_protocol::ServeOptions::from_env().map_err(|e| e.to_string())?;
+    let summary = tfsi_protocol::serve(&options, &run, &name, p).map_err(|e| e.to_string())?;
+    tracing::info!(
+        "fluid: finished after {} advances, {} commits",
+        summary.advances,
+        summary.commits
+    );
+    Ok(())
 }

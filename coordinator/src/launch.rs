@@ -1,0 +1,139 @@
+//! Starting and supervising participant processes: each one gets the run's
+//! zenoh endpoint in its environment and its output in `logs/<name>.log`.
+
+use std::ffi::OsString;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    #[error("cannot find the `{program}` executable next to the coordinator ({dir}) or on PATH; build the workspace first (`cargo build --release`)")]
+    NotFound { program: String, dir: String },
+    #[error("cannot start participant `{participant}` ({program}): {reason}")]
+    Spawn {
+        participant: String,
+        program: String,
+        reason: String,
+    },
+    #[error("{path}: {reason}")]
+    Io { path: String, reason: String },
+}
+
+/// A running participant process.
+pub struct ChildProcess {
+    pub name: String,
+    pub log: PathBuf,
+    child: std::process::Child,
+}
+
+/// Find `program` next to the running executable (cargo puts all binaries of
+/// a workspace in one directory), then on PATH.
+pub fn find_executable(program: &str) -> Result<PathBuf, LaunchError> {
+    let here = std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf));
+    let mut candidates: Vec<PathBuf> = Vec::new();
+    if let Some(dir) = &here {
+        candidates.push(dir.join(program));
+        // Test binaries live in target/<profile>/deps.
+        if dir.ends_with("deps") {
+            if let Some(parent) = dir.parent() {
+                candidates.push(parent.join(program));
+            }
+        }
+    }
+    if let Some(path) = std::env::var_os("PATH") {
+        candidates.extend(std::env::split_paths(&path).map(|d| d.join(program)));
+    }
+    candidates
+        .into_iter()
+        .find(|p| p.is_file())
+        .ok_or_else(|| LaunchError::NotFound {
+            program: program.to_string(),
+            dir: here.map(|d| d.display().to_string()).unwrap_or_default(),
+        })
+}
+
+impl ChildProcess {
+    /// Start `program args` with `env` added, stdout and stderr to `log`.
+    pub fn spawn(
+        name: &str,
+        program: &Path,
+        args: &[OsString],
+        env: &[(String, String)],
+        log: &Path,
+    ) -> Result<Self, LaunchError> {
+        let file = File::create(log).map_err(|e| LaunchError::Io {
+            path: log.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        let err_file = file.try_clone().map_err(|e| LaunchError::Io {
+            path: log.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        let mut cmd = Command::new(program);
+        cmd.args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::from(file))
+            .stderr(Stdio::from(err_file));
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        let child = cmd.spawn().map_err(|e| LaunchError::Spawn {
+            participant: name.to_string(),
+            program: program.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Ok(ChildProcess {
+            name: name.to_string(),
+            log: log.to_path_buf(),
+            child,
+        })
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// The exit status if the process has ended.
+    pub fn exited(&mut self) -> Option<ExitStatus> {
+        self.child.try_wait().ok().flatten()
+    }
+
+    /// Wait up to `timeout` for the process to end by itself.
+    pub fn wait_for(&mut self, timeout: Duration) -> Option<ExitStatus> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(s) = self.exited() {
+                return Some(s);
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// Kill the process (if still running) and reap it.
+    pub fn kill(&mut self) {
+        if self.exited().is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+
+    /// The last `lines` lines of the log, for error messages.
+    pub fn log_tail(&self, lines: usize) -> String {
+        let text = std::fs::read_to_string(&self.log).unwrap_or_default();
+        let all: Vec<&str> = text.lines().collect();
+        all[all.len().saturating_sub(lines)..].join("\n")
+    }
+}
+
+impl Drop for ChildProcess {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}

@@ -1,0 +1,173 @@
+//! The built-in fluid as a coupling participant (`tfsi-fluid participant`).
+//!
+//! Contract with the coordinator (per velocity/temperature node, SI units):
+//! - reads `penalty_weight` (1: ∫_overlap w_i, m² in 2D), `solid_velocity`
+//!   (2, m/s), `solid_temperature` (1, K) and `solid_fraction` (1, for output);
+//! - writes `velocity` (2, m/s), `temperature` (1, K), `pressure` (1, Pa).
+//!
+//! The coupling sees the Q2 velocity nodes through the linear mesh that
+//! splits every Quad9 into four Quad4 ([`tfsi_mesh::Mesh::refine_quadratic`]):
+//! the same nodes, but hat functions that are non-negative, so the lumped
+//! penalty weights (row sums of the transfer operator) are too.
+
+use std::path::{Path, PathBuf};
+
+use tfsi_mesh::io::PvdWriter;
+use tfsi_mesh::Mesh;
+use tfsi_protocol::{
+    expect_field, AdvanceRequest, FieldData, FunctionSpace, Participant, ParticipantKind, Register,
+};
+
+use crate::run::RunConfig;
+use crate::{FluidError, FluidSolver, PenaltyData};
+
+pub const READS: [&str; 4] = [
+    "penalty_weight",
+    "solid_velocity",
+    "solid_temperature",
+    "solid_fraction",
+];
+pub const WRITES: [&str; 3] = ["velocity", "temperature", "pressure"];
+
+pub struct FluidParticipant {
+    solver: FluidSolver,
+    coupling_mesh: Mesh,
+    writer: PvdWriter,
+    run: String,
+    name: String,
+    write_every: usize,
+    /// The step whose start (t_n) is checkpointed, while it is being iterated.
+    checkpointed: Option<u64>,
+    last_written: Option<u64>,
+    last_solve_seconds: f64,
+}
+
+impl FluidParticipant {
+    /// `path`: a standalone-style fluid config (`[run]`, `[mesh]`, `[fluid]`)
+    /// written by the coordinator; output goes to `output_dir/fluid.pvd`.
+    pub fn new(path: &Path, output_dir: &Path, run: &str, name: &str) -> Result<Self, FluidError> {
+        let cfg = RunConfig::from_file(path)?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let mesh = cfg.mesh.load(base)?;
+        let mut solver = FluidSolver::new(cfg.fluid.clone(), &mesh)?;
+        solver.set_time(cfg.run.start_time);
+        let coupling_mesh = solver.velocity_nodes().refine_quadratic()?;
+        tracing::info!(
+            "fluid participant `{name}`: {} cells, {} velocity/temperature nodes",
+            mesh.n_cells(),
+            solver.n_nodes()
+        );
+        let pvd: PathBuf = output_dir.join("fluid.pvd");
+        let mut writer = PvdWriter::new(&pvd)?;
+        solver.write_output(&mut writer)?;
+        Ok(FluidParticipant {
+            solver,
+            coupling_mesh,
+            writer,
+            run: run.to_string(),
+            name: name.to_string(),
+            write_every: cfg.run.write_every,
+            checkpointed: None,
+            last_written: Some(0),
+            last_solve_seconds: 0.0,
+        })
+    }
+
+    fn advance_inner(&mut self, req: &AdvanceRequest) -> Result<Vec<FieldData>, String> {
+        let n = self.solver.n_nodes();
+        let field = |name: &str, components: usize| {
+            expect_field(&req.inputs, &self.name, name, n, components)
+                .map(|f| f.values.clone())
+                .map_err(|e| e.to_string())
+        };
+        let penalty = PenaltyData::new(
+            field("penalty_weight", 1)?,
+            field("solid_velocity", 2)?,
+            field("solid_temperature", 1)?,
+        );
+        let fraction = field("solid_fraction", 1)?;
+        // Every iteration of a step starts again from t_n.
+        if self.checkpointed == Some(req.step) {
+            self.solver.restore().map_err(|e| e.to_string())?;
+        } else {
+            self.solver.checkpoint();
+            self.checkpointed = Some(req.step);
+        }
+        let t_n = self.solver.time();
+        if (req.t - t_n).abs() > 1e-9 * req.dt.max(1e-300) + 1e-12 * t_n.abs() {
+            return Err(format!(
+                "asked to solve step {} from t = {} s but the fluid is at t = {t_n} s",
+                req.step, req.t
+            ));
+        }
+        let report = self
+            .solver
+            .advance(req.dt, &penalty)
+            .map_err(|e| e.to_string())?;
+        self.solver.set_solid_fraction(fraction);
+        self.last_solve_seconds = report.total_seconds;
+        Ok(vec![
+            FieldData::new("velocity", 2, self.solver.velocity().to_vec()),
+            FieldData::new("temperature", 1, self.solver.temperature().to_vec()),
+            FieldData::new("pressure", 1, self.solver.pressure_at_nodes()),
+        ])
+    }
+
+    fn write(&mut self) -> Result<(), String> {
+        self.solver
+            .write_output(&mut self.writer)
+            .map_err(|e| e.to_string())?;
+        self.last_written = Some(self.solver.step());
+        Ok(())
+    }
+}
+
+impl Participant for FluidParticipant {
+    fn registration(&self) -> Register {
+        Register::new(
+            &self.run,
+            &self.name,
+            ParticipantKind::Fluid,
+            &self.coupling_mesh,
+            FunctionSpace::Nodal,
+            &READS,
+            &WRITES,
+        )
+    }
+
+    fn advance(&mut self, req: &AdvanceRequest) -> Result<Vec<FieldData>, String> {
+        self.advance_inner(req)
+    }
+
+    fn commit(&mut self, step: u64, t: f64) -> Result<(), String> {
+        if self.checkpointed != Some(step) || self.solver.step() != step {
+            return Err(format!(
+                "commit of step {step}, but the fluid has solved step {} (checkpoint {:?})",
+                self.solver.step(),
+                self.checkpointed
+            ));
+        }
+        if (self.solver.time() - t).abs() > 1e-9 * t.abs().max(1e-300) {
+            return Err(format!(
+                "commit at t = {t} s, but the fluid is at t = {} s",
+                self.solver.time()
+            ));
+        }
+        self.checkpointed = None;
+        if self.write_every > 0 && step % self.write_every as u64 == 0 {
+            self.write()?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<(), String> {
+        if self.last_written != Some(self.solver.step()) {
+            self.write()?;
+        }
+        Ok(())
+    }
+
+    fn phase_timings(&self) -> Vec<(String, f64)> {
+        vec![("solve".to_string(), self.last_solve_seconds)]
+    }
+}
