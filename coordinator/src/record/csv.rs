@@ -1,0 +1,118 @@
+//! `steps.csv`: one row per accepted step (DESIGN §9).
+
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::json::StepRecord;
+use super::{check_name, RecordError};
+
+/// Writes `steps.csv`: a header, then one row per accepted step, each
+/// flushed to the file as it is appended.
+///
+/// Columns: `time,step,iterations,converged`, then per residual field
+/// `residual_<field>_abs,residual_<field>_rel`, then `force_x,force_y`
+/// (`,force_z` in 3D), then `heat_rate`. The residual fields and force
+/// components are those of the first row; later rows must match. Numbers
+/// are written in the shortest form that reads back to the same `f64`;
+/// `converged` is `true` or `false`.
+#[derive(Debug)]
+pub struct StepsCsv {
+    path: PathBuf,
+    file: File,
+    /// Residual field names and force components, fixed by the first row.
+    columns: Option<(Vec<String>, usize)>,
+    line: String,
+}
+
+impl StepsCsv {
+    /// Create (or replace) `path`. The header is written with the first row,
+    /// whose residual fields and force components define the columns.
+    pub fn create(path: &Path) -> Result<StepsCsv, RecordError> {
+        let file = File::create(path).map_err(|source| RecordError::Io {
+            path: path.to_path_buf(),
+            action: "cannot create steps.csv",
+            source,
+        })?;
+        Ok(StepsCsv {
+            path: path.to_path_buf(),
+            file,
+            columns: None,
+            line: String::new(),
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Append the row of `step` and flush it to the file.
+    pub fn append(&mut self, step: &StepRecord) -> Result<(), RecordError> {
+        let bad = |reason: String| RecordError::CsvRow {
+            path: self.path.clone(),
+            step: step.step,
+            reason,
+        };
+        let fields: Vec<String> = step.residuals.iter().map(|r| r.field.clone()).collect();
+        self.line.clear();
+        match &self.columns {
+            None => {
+                for f in &fields {
+                    check_name(&self.path, "residual field", f)?;
+                }
+                if !(2..=3).contains(&step.solid_force.len()) {
+                    return Err(bad(format!(
+                        "solid_force has {} components; steps.csv takes 2 (2D) or 3 (3D)",
+                        step.solid_force.len()
+                    )));
+                }
+                self.line.push_str("time,step,iterations,converged");
+                for f in &fields {
+                    let _ = write!(self.line, ",residual_{f}_abs,residual_{f}_rel");
+                }
+                for c in ["x", "y", "z"].iter().take(step.solid_force.len()) {
+                    let _ = write!(self.line, ",force_{c}");
+                }
+                self.line.push_str(",heat_rate\n");
+                self.columns = Some((fields, step.solid_force.len()));
+            }
+            Some((known, n_force)) => {
+                if *known != fields {
+                    return Err(bad(format!(
+                        "residual fields [{}] differ from the columns [{}]",
+                        fields.join(", "),
+                        known.join(", ")
+                    )));
+                }
+                if *n_force != step.solid_force.len() {
+                    return Err(bad(format!(
+                        "solid_force has {} components, the columns {n_force}",
+                        step.solid_force.len()
+                    )));
+                }
+            }
+        }
+        let _ = write!(
+            self.line,
+            "{},{},{},{}",
+            step.time, step.step, step.iterations, step.converged
+        );
+        for r in &step.residuals {
+            let _ = write!(self.line, ",{},{}", r.absolute, r.relative);
+        }
+        for f in &step.solid_force {
+            let _ = write!(self.line, ",{f}");
+        }
+        let _ = writeln!(self.line, ",{}", step.solid_heat);
+        // One write per row, straight to the file: a crash keeps whole rows.
+        self.file
+            .write_all(self.line.as_bytes())
+            .and_then(|_| self.file.flush())
+            .map_err(|source| RecordError::Io {
+                path: self.path.clone(),
+                action: "cannot append a row",
+                source,
+            })
+    }
+}

@@ -1,0 +1,205 @@
+//! The JSON records of `/tfsi/iteration` and `/tfsi/step` and their JSON
+//! schemas (so Foxglove can plot residuals and timings).
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+/// The residual of one coupled field after an iteration (DESIGN §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FieldResidual {
+    /// Field name, e.g. `displacement`, `temperature`.
+    pub field: String,
+    /// `‖y^{l+1} − y^l‖` in the field's units.
+    #[serde(with = "number_or_null")]
+    pub absolute: f64,
+    /// The absolute residual over `‖y^{l+1}‖` (dimensionless).
+    #[serde(with = "number_or_null")]
+    pub relative: f64,
+}
+
+/// One coupling iteration, as recorded on `/tfsi/iteration`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IterationRecord {
+    /// Time step index n.
+    pub step: u64,
+    /// Coupling iteration index l within the step.
+    pub iteration: u64,
+    /// Time the step solves for, t_n + dt, s.
+    #[serde(with = "number_or_null")]
+    pub time: f64,
+    pub residuals: Vec<FieldResidual>,
+    /// Relaxation factor applied to the solid's interface state after this
+    /// iteration (1 = none).
+    #[serde(with = "number_or_null")]
+    pub relaxation: f64,
+    /// Wall-clock seconds per phase (`fluid`, `solid`, `transfer`, ...).
+    #[serde(with = "map_number_or_null")]
+    pub timings: BTreeMap<String, f64>,
+    /// Whether this iteration met the tolerance.
+    pub converged: bool,
+}
+
+/// One accepted time step, as recorded on `/tfsi/step` and in `steps.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    pub step: u64,
+    /// Time at the end of the step, s.
+    #[serde(with = "number_or_null")]
+    pub time: f64,
+    /// Coupling iterations used.
+    pub iterations: u64,
+    /// False when the step was accepted at `max_iterations` without meeting
+    /// the tolerance.
+    pub converged: bool,
+    /// Residuals of the accepted (last) iteration.
+    pub residuals: Vec<FieldResidual>,
+    /// Total force on the solid per component, N (N/m per unit depth in 2D).
+    #[serde(with = "vec_number_or_null")]
+    pub solid_force: Vec<f64>,
+    /// Total heat rate into the solid, W (W/m per unit depth in 2D).
+    #[serde(with = "number_or_null")]
+    pub solid_heat: f64,
+    /// Wall-clock seconds per phase over the whole step.
+    #[serde(with = "map_number_or_null")]
+    pub timings: BTreeMap<String, f64>,
+}
+
+/// JSON schema of [`IterationRecord`] (schema name `tfsi.IterationRecord`).
+pub const ITERATION_SCHEMA: &str = r#"{
+  "$schema": "http://json-schema.org/draft-07/schema#",
+  "title": "tfsi.IterationRecord",
+  "description": "One coupling iteration of a TFSI run. Non-finite numbers are null.",
+  "type": "object",
+  "required": ["step", "iteration", "time", "residuals", "relaxation", "timings", "converged"],
+  "properties": {
+    "step": {"type": "integer", "minimum": 0, "description": "time step index"},
+    "iteration": {"type": "integer", "minimum": 0, "description": "coupling iteration within the step"},
+    "time": {"type": ["number", "null"], "description": "time the step solves for, s"},
+    "residuals": {
+      "type": "array",
+      "items": {
+        "type": "object",
+        "required": ["field", "absolute", "relative"],
+        "properties": {
+          "field": {"type": "string"},
+          "absolute": {"type": ["number", "null"], "description": "norm of the change, field units"},
+          "relative": {"type": ["number", "null"], "description": "change over the new value's norm"}
+        }
+      }
+    },
+    "relaxation": {"type": ["number", "null"], "description": "relaxation factor applied after this iteration"},
+    "timings": {
+      "type": "object",
+      "description": "wall-clock seconds per phase",
+      "additionalProperties": {"type": ["number", "null"]}
+    },
+    "converged": {"type": "boolean"}
+  }
+}"#;
+
+/// JSON schema of [`StepRecord`] (schema name `tfsi.StepRecord`).
+pub const STEP_SCHEMA: &str = r#"{
+  "$schema": "http://json-schema.org/draft-07/schema#",
+  "title": "tfsi.StepRecord",
+  "description": "One accepted time step of a TFSI run. Non-finite numbers are null.",
+  "type": "object",
+  "required": ["step", "time", "iterations", "converged", "residuals", "solid_force", "solid_heat", "timings"],
+  "properties": {
+    "step": {"type": "integer", "minimum": 0},
+    "time": {"type": ["number", "null"], "description": "time at the end of the step, s"},
+    "iterations": {"type": "integer", "minimum": 0, "description": "coupling iterations used"},
+    "converged": {"type": "boolean"},
+    "residuals": {
+      "type": "array",
+      "items": {
+        "type": "object",
+        "required": ["field", "absolute", "relative"],
+        "properties": {
+          "field": {"type": "string"},
+          "absolute": {"type": ["number", "null"]},
+          "relative": {"type": ["number", "null"]}
+        }
+      }
+    },
+    "solid_force": {
+      "type": "array",
+      "items": {"type": ["number", "null"]},
+      "description": "total force on the solid per component, N (N/m in 2D)"
+    },
+    "solid_heat": {"type": ["number", "null"], "description": "total heat rate into the solid, W (W/m in 2D)"},
+    "timings": {
+      "type": "object",
+      "description": "wall-clock seconds per phase",
+      "additionalProperties": {"type": ["number", "null"]}
+    }
+  }
+}"#;
+
+/// A number that JSON can hold, or `null` for NaN and infinities.
+#[derive(Clone, Copy)]
+struct Num(f64);
+
+impl Serialize for Num {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        if self.0.is_finite() {
+            s.serialize_f64(self.0)
+        } else {
+            s.serialize_none()
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Num {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v: Option<f64> = Option::deserialize(d)?;
+        Ok(Num(v.unwrap_or(f64::NAN)))
+    }
+}
+
+mod number_or_null {
+    use super::Num;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        Num(*v).serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Num::deserialize(d)?.0)
+    }
+}
+
+mod vec_number_or_null {
+    use super::Num;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(v.iter().map(|&x| Num(x)))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        Ok(Vec::<Num>::deserialize(d)?
+            .into_iter()
+            .map(|n| n.0)
+            .collect())
+    }
+}
+
+mod map_number_or_null {
+    use std::collections::BTreeMap;
+
+    use super::Num;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &BTreeMap<String, f64>, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_map(v.iter().map(|(k, &x)| (k, Num(x))))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
+        Ok(BTreeMap::<String, Num>::deserialize(d)?
+            .into_iter()
+            .map(|(k, n)| (k, n.0))
+            .collect())
+    }
+}
