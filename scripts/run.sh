@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # The main job on a fresh Debian machine (as root): build in release mode and
-# run the standalone thermo-elastic example. Output: runs/heated_block/solid.pvd
-# (open it in ParaView). Usage: scripts/run.sh
+# run the paper's benchmark 3.2 (two blocks) coupled with the built-in fluid.
+# Output: runs/two_blocks/ (run.mcap, steps.csv, solid.pvd, fluid.pvd, logs/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/setup.sh
 setup_rust
-cargo build --release -p tfsi-solid
-./target/release/tfsi-solid run cases/solid_examples/heated_block.toml
+cargo build --release --workspace --bins
+./target/release/coordinator up cases/two_blocks/tfsi.toml
+./target/release/coordinator replay runs/two_blocks/run.mcap

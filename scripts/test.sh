@@ -11,4 +11,6 @@ setup_openfoam
 export TFSI_REQUIRE_OPENFOAM=1
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings
+# The end-to-end tests run the binaries, so build them in the test profile first.
+cargo build --workspace --bins
 cargo test --workspace

@@ -241,16 +241,49 @@ impl Coupling<'_> {
                 )?;
 
                 // Penalty densities where the solid is, then conservative loads.
-                let mut f = vec![0.0; dim * n_fluid];
-                let mut q = vec![0.0; n_fluid];
-                for i in 0..n_fluid {
-                    if weight[i] > 0.0 {
-                        for c in 0..dim {
-                            f[i * dim + c] = rho * (u_f[i * dim + c] - u_target[i * dim + c]) / eps;
+                // A backend that reports the densities it applied (the
+                // built-in fluid: zero at its prescribed dofs) is taken at its
+                // word; otherwise they follow from the returned fields.
+                let reported = |name: &str, c: usize| {
+                    fluid_out
+                        .outputs
+                        .iter()
+                        .any(|f| f.name == name)
+                        .then(|| field(&fluid_out.outputs, &fluid_name, name, n_fluid, c))
+                        .transpose()
+                };
+                let f = match reported("penalty_force_density", dim)? {
+                    Some(v) => v.to_vec(),
+                    None => {
+                        let mut f = vec![0.0; dim * n_fluid];
+                        for i in (0..n_fluid).filter(|&i| weight[i] > 0.0) {
+                            for c in 0..dim {
+                                f[i * dim + c] =
+                                    rho * (u_f[i * dim + c] - u_target[i * dim + c]) / eps;
+                            }
                         }
-                        q[i] = rho_c * (t_f[i] - t_target[i]) / eps;
+                        f
                     }
-                }
+                };
+                let q = match reported("penalty_heat_density", 1)? {
+                    Some(v) => v.to_vec(),
+                    None => (0..n_fluid)
+                        .map(|i| {
+                            if weight[i] > 0.0 {
+                                rho_c * (t_f[i] - t_target[i]) / eps
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect(),
+                };
+                check_finite(
+                    &[("penalty_force_density", &f), ("penalty_heat_density", &q)],
+                    &fluid_name,
+                    step,
+                    iteration,
+                    t + s.dt,
+                )?;
                 let force = self.transfer.backward(&f, dim)?;
                 let heat = self.transfer.backward(&q, 1)?;
                 lap("transfer", &mut timings);

@@ -3,7 +3,10 @@
 //! Contract with the coordinator (per velocity/temperature node, SI units):
 //! - reads `penalty_weight` (1: ∫_overlap w_i, m² in 2D), `solid_velocity`
 //!   (2, m/s), `solid_temperature` (1, K) and `solid_fraction` (1, for output);
-//! - writes `velocity` (2, m/s), `temperature` (1, K), `pressure` (1, Pa).
+//! - writes `velocity` (2, m/s), `temperature` (1, K), `pressure` (1, Pa),
+//!   and the penalty it applied: `penalty_force_density` (2, N/m³) and
+//!   `penalty_heat_density` (1, W/m³), zero at nodes a boundary condition
+//!   prescribes (their equation is replaced, so they exert no reaction).
 //!
 //! The coupling sees the Q2 velocity nodes through the linear mesh that
 //! splits every Quad9 into four Quad4 ([`tfsi_mesh::Mesh::refine_quadratic`]):
@@ -27,7 +30,13 @@ pub const READS: [&str; 4] = [
     "solid_temperature",
     "solid_fraction",
 ];
-pub const WRITES: [&str; 3] = ["velocity", "temperature", "pressure"];
+pub const WRITES: [&str; 5] = [
+    "velocity",
+    "temperature",
+    "pressure",
+    "penalty_force_density",
+    "penalty_heat_density",
+];
 
 pub struct FluidParticipant {
     solver: FluidSolver,
@@ -110,6 +119,16 @@ impl FluidParticipant {
             FieldData::new("velocity", 2, self.solver.velocity().to_vec()),
             FieldData::new("temperature", 1, self.solver.temperature().to_vec()),
             FieldData::new("pressure", 1, self.solver.pressure_at_nodes()),
+            FieldData::new(
+                "penalty_force_density",
+                2,
+                self.solver.penalty_force_density(),
+            ),
+            FieldData::new(
+                "penalty_heat_density",
+                1,
+                self.solver.penalty_heat_density(),
+            ),
         ])
     }
 

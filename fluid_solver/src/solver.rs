@@ -183,6 +183,10 @@ pub struct FluidSolver {
     penalty: PenaltyData,
     /// Solid fraction for outputs when the coupling supplies it.
     solid_fraction_override: Option<Vec<f64>>,
+    /// Prescribed by a BC: velocity per (component, dof) at `c * n_dofs + dof`,
+    /// temperature per dof.
+    velocity_prescribed: Vec<bool>,
+    temperature_prescribed: Vec<bool>,
     out_velocity: Vec<f64>,
     out_temperature: Vec<f64>,
 }
@@ -301,6 +305,10 @@ impl FluidSolver {
             }
         }
         let pin_pressure = !has_outflow;
+        // Dofs whose value is prescribed carry no penalty reaction: their
+        // equation is replaced, so rho (u - u~)/eps there means nothing.
+        let velocity_prescribed: Vec<bool> = vel.iter().map(Option::is_some).collect();
+        let temperature_prescribed: Vec<bool> = temp.iter().map(Option::is_some).collect();
 
         // Prescribed unknowns and their value sources, in global order (the
         // order ReducedSystem lists them).
@@ -426,6 +434,8 @@ impl FluidSolver {
             saved: None,
             penalty,
             solid_fraction_override: None,
+            velocity_prescribed,
+            temperature_prescribed,
             out_velocity: Vec::new(),
             out_temperature: Vec::new(),
         };
@@ -617,14 +627,19 @@ impl FluidSolver {
     }
 
     /// Penalty force density rho (u_i - u~_i) / eps per node (force on the
-    /// solid per unit overlap volume, interleaved); zero outside the solid.
+    /// solid per unit overlap volume, interleaved); zero outside the solid
+    /// and at prescribed (Dirichlet) components.
     pub fn penalty_force_density(&self) -> Vec<f64> {
         let rho = self.config.material.density;
         let eps = self.config.penalty_relaxation_time;
         let mut f = vec![0.0; 2 * self.space.n_points()];
         for (i, &w) in self.penalty.weight.iter().enumerate() {
             if w > 0.0 {
+                let d = self.space.dof_of_node[i];
                 for c in 0..2 {
+                    if self.velocity_prescribed[c * self.space.n_dofs + d] {
+                        continue;
+                    }
                     f[2 * i + c] = rho
                         * (self.out_velocity[2 * i + c] - self.penalty.velocity[2 * i + c])
                         / eps;
@@ -644,7 +659,8 @@ impl FluidSolver {
             .iter()
             .enumerate()
             .map(|(i, &w)| {
-                if w > 0.0 && self.penalty.thermal {
+                let prescribed = self.temperature_prescribed[self.space.dof_of_node[i]];
+                if w > 0.0 && self.penalty.thermal && !prescribed {
                     m.density
                         * m.specific_heat
                         * (self.out_temperature[i] - self.penalty.temperature[i])

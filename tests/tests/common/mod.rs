@@ -1,0 +1,101 @@
+#![allow(dead_code)]
+//! Helpers: find the built binaries, run a case into a scratch directory,
+//! read fields from the last VTU of a participant.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// target/<profile>/ of the running test (its executable is in deps/).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap();
+    let dir = if dir.ends_with("deps") {
+        dir.parent().unwrap()
+    } else {
+        dir
+    };
+    for b in ["coordinator", "tfsi-solid", "tfsi-fluid"] {
+        assert!(
+            dir.join(b).is_file(),
+            "{} is missing: build the workspace's binaries first (scripts/test.sh runs cargo build --workspace --bins)",
+            dir.join(b).display()
+        );
+    }
+    dir.to_path_buf()
+}
+
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+pub fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tfsi-e2e-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Write `text` as a case file in a scratch directory and run
+/// `coordinator up` on it; returns the output and the run directory.
+pub fn up(name: &str, text: &str) -> (Output, PathBuf) {
+    let out = scratch(name);
+    let case = out.join("tfsi.toml");
+    std::fs::write(&case, text).unwrap();
+    let output = Command::new(bin_dir().join("coordinator"))
+        .args(["up", "--quiet", "--output"])
+        .arg(out.join("run"))
+        .arg(&case)
+        .output()
+        .unwrap();
+    (output, out.join("run"))
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+/// Points, a named point field and its component count from the last VTU
+/// of `participant` in a run directory.
+pub fn last_fields(run: &Path, participant: &str, field: &str) -> (Vec<[f64; 3]>, Vec<f64>, usize) {
+    let dir = run.join(participant);
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "vtu"))
+        .collect();
+    files.sort();
+    let vtu = std::fs::read_to_string(files.last().unwrap()).unwrap();
+    let points = data_array(&vtu, "Points");
+    let values = data_array(&vtu, field);
+    let comps = values.len() / (points.len() / 3);
+    (
+        points.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        values,
+        comps,
+    )
+}
+
+/// Decode a base64 Float64 DataArray (one block with a UInt64 byte count).
+fn data_array(vtu: &str, name: &str) -> Vec<f64> {
+    use base64::Engine;
+    let start = vtu
+        .find(&format!("Name=\"{name}\""))
+        .unwrap_or_else(|| panic!("no array {name}"));
+    let body_start = vtu[start..].find('>').unwrap() + start + 1;
+    let body_end = vtu[body_start..].find('<').unwrap() + body_start;
+    let bytes = base64::engine::general_purpose::STANDARD
+        .decode(vtu[body_start..body_end].trim())
+        .unwrap();
+    bytes[8..]
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .collect()
+}
+
+/// A case of `cases/`, its run output redirected (the tests pass --output).
+pub fn case(name: &str) -> String {
+    std::fs::read_to_string(workspace().join("cases").join(name).join("tfsi.toml")).unwrap()
+}
