@@ -19,7 +19,14 @@ fn chunk_ends(full: &[u8], flush_ends: &[u64]) -> Vec<u64> {
         .collect();
     flush_ends
         .iter()
-        .map(|&f| chunks.iter().filter(|c| c.0 < f).map(|c| c.1).max().unwrap())
+        .map(|&f| {
+            chunks
+                .iter()
+                .filter(|c| c.0 < f)
+                .map(|c| c.1)
+                .max()
+                .unwrap()
+        })
         .collect()
 }
 
@@ -55,7 +62,11 @@ fn cut_at_any_offset_recovers_every_chunk_before_the_cut() {
     let step_chunks = chunk_ends(&full, &run.step_ends);
     // One chunk per flush, each ending before its flush does.
     assert_eq!(
-        mcap::Summary::read(&full).unwrap().unwrap().chunk_indexes.len(),
+        mcap::Summary::read(&full)
+            .unwrap()
+            .unwrap()
+            .chunk_indexes
+            .len(),
         3 + run.iteration_ends.len() + run.step_ends.len()
     );
     for (c, f) in iteration_chunks.iter().zip(&run.iteration_ends) {
@@ -130,7 +141,8 @@ fn a_crash_mid_iteration_loses_only_that_iteration() {
     // Larger than the write buffer, so part of the open chunk reaches the
     // file before the "crash".
     let big = values(7, 40_000);
-    rec.fields("fluid", 1, 2, 0.2, &[("velocity", 2, &big)]).unwrap();
+    rec.fields("fluid", 1, 2, 0.2, &[("velocity", 2, &big)])
+        .unwrap();
     // The process dies: no destructor, no footer, no buffer flush.
     std::mem::forget(rec);
 

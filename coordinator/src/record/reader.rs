@@ -236,12 +236,15 @@ impl RunRecord {
                 .map_err(bad),
             Record::Channel(c) => channels.add_channel(c).map_err(bad),
             Record::Message { header, data } => {
-                let channel = channels.get(header.channel_id).ok_or_else(|| RecordError::Decode {
-                    path: self.path.clone(),
-                    topic: format!("channel {}", header.channel_id),
-                    sequence: header.sequence,
-                    reason: "a message on a channel that was never defined".to_string(),
-                })?;
+                let channel =
+                    channels
+                        .get(header.channel_id)
+                        .ok_or_else(|| RecordError::Decode {
+                            path: self.path.clone(),
+                            topic: format!("channel {}", header.channel_id),
+                            sequence: header.sequence,
+                            reason: "a message on a channel that was never defined".to_string(),
+                        })?;
                 let order = self.messages;
                 self.messages += 1;
                 self.take(&channel, header.sequence, &data, order)
