@@ -60,6 +60,10 @@ impl MessageKind {
 /// A message type with its envelope kind.
 pub trait Message: Serialize + DeserializeOwned {
     const KIND: MessageKind;
+    /// Roughly the encoded size, so encoding allocates once.
+    fn size_hint(&self) -> usize {
+        64
+    }
 }
 
 /// Why bytes could not be decoded; turned into a [`ProtocolError`] naming the
@@ -98,7 +102,8 @@ impl DecodeError {
 /// Encode `msg` with its envelope.
 pub fn encode<M: Message>(msg: &M) -> Result<Vec<u8>, ProtocolError> {
     let header = (PROTOCOL_VERSION, M::KIND as u8);
-    let out = postcard::to_allocvec(&header).map_err(|e| ProtocolError::Encode {
+    let out = Vec::with_capacity(msg.size_hint() + 16);
+    let out = postcard::to_extend(&header, out).map_err(|e| ProtocolError::Encode {
         what: M::KIND.name(),
         reason: e.to_string(),
     })?;
@@ -174,11 +179,20 @@ pub mod le_bytes {
                 use super::*;
 
                 pub fn serialize<S: Serializer>(v: &[$t], s: S) -> Result<S::Ok, S::Error> {
-                    let mut bytes = Vec::with_capacity(v.len() * $size);
-                    for x in v {
-                        bytes.extend_from_slice(&x.to_le_bytes());
+                    // In memory the values already are their little-endian
+                    // bytes on little-endian machines: no copy.
+                    #[cfg(target_endian = "little")]
+                    {
+                        s.serialize_bytes(bytemuck::cast_slice(v))
                     }
-                    s.serialize_bytes(&bytes)
+                    #[cfg(not(target_endian = "little"))]
+                    {
+                        let mut bytes = Vec::with_capacity(v.len() * $size);
+                        for x in v {
+                            bytes.extend_from_slice(&x.to_le_bytes());
+                        }
+                        s.serialize_bytes(&bytes)
+                    }
                 }
 
                 pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<$t>, D::Error> {
@@ -197,9 +211,19 @@ pub mod le_bytes {
                                     $what
                                 )));
                             }
-                            Ok(b.chunks_exact($size)
-                                .map(|c| <$t>::from_le_bytes(c.try_into().expect("exact chunk")))
-                                .collect())
+                            // One copy out of the (unaligned) message buffer.
+                            #[cfg(target_endian = "little")]
+                            {
+                                Ok(bytemuck::pod_collect_to_vec::<u8, $t>(b))
+                            }
+                            #[cfg(not(target_endian = "little"))]
+                            {
+                                Ok(b.chunks_exact($size)
+                                    .map(|c| {
+                                        <$t>::from_le_bytes(c.try_into().expect("exact chunk"))
+                                    })
+                                    .collect())
+                            }
                         }
                         fn visit_borrowed_bytes<E: Error>(
                             self,

@@ -4,7 +4,7 @@
 //! - [`messages`]: versioned serde messages; f64 arrays travel as raw
 //!   little-endian bytes ([`FieldData`]);
 //! - [`codec`]: envelope (version, kind) + postcard;
-//! - [`keys`]: `tfsi/<run>/<participant>/{register,advance,commit,finish,heartbeat}`;
+//! - [`keys`]: the key expressions, `tfsi/<run>/<participant>/<operation>`;
 //! - [`network`]: zenoh session setup, loopback-only by default;
 //! - [`participant`]: the [`Participant`] trait and [`serve`] runtime;
 //! - [`coordinator`]: [`Coordinator`] and per-participant [`ParticipantHandle`]s.

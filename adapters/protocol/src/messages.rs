@@ -345,6 +345,42 @@ pub struct Heartbeat {
     pub seq: u64,
 }
 
+fn fields_size(fields: &[FieldData]) -> usize {
+    fields
+        .iter()
+        .map(|f| 16 + f.name.len() + 8 * f.values.len())
+        .sum()
+}
+
+impl Message for Register {
+    const KIND: MessageKind = MessageKind::Register;
+    fn size_hint(&self) -> usize {
+        let blocks = |b: &[CellBlockData]| -> usize {
+            b.iter()
+                .map(|b| 16 + 8 * b.connectivity.len() + 5 * b.tags.len())
+                .sum()
+        };
+        256 + 8 * self.mesh.points.len()
+            + blocks(&self.mesh.cells)
+            + blocks(&self.mesh.facets)
+            + fields_size(&self.initial)
+    }
+}
+
+impl Message for AdvanceRequest {
+    const KIND: MessageKind = MessageKind::AdvanceRequest;
+    fn size_hint(&self) -> usize {
+        64 + fields_size(&self.inputs)
+    }
+}
+
+impl Message for AdvanceResponse {
+    const KIND: MessageKind = MessageKind::AdvanceResponse;
+    fn size_hint(&self) -> usize {
+        128 + fields_size(&self.outputs)
+    }
+}
+
 macro_rules! message {
     ($t:ty, $k:ident) => {
         impl Message for $t {
@@ -352,10 +388,7 @@ macro_rules! message {
         }
     };
 }
-message!(Register, Register);
 message!(RegisterAck, RegisterAck);
-message!(AdvanceRequest, AdvanceRequest);
-message!(AdvanceResponse, AdvanceResponse);
 message!(CommitRequest, CommitRequest);
 message!(FinishRequest, FinishRequest);
 message!(Ack, Ack);

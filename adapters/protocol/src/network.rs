@@ -144,6 +144,9 @@ pub fn zenoh_config(
         &connect_timeout.as_millis().to_string(),
     )?;
     insert(&mut c, "connect/exit_on_failure", "true")?;
+    // Fields are megabytes: a larger receive buffer keeps more of a
+    // fragmented message in flight (zenoh's advice for large messages).
+    insert(&mut c, "transport/link/rx/buffer_size", "16777216")?;
     Ok(c)
 }
 

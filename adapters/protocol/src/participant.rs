@@ -270,7 +270,7 @@ fn register<P: Participant>(
             .timeout(Duration::from_secs(2))
             .wait()
             .map_err(|e| ProtocolError::session("sending the registration", e))?;
-        while let Ok(reply) = replies.recv() {
+        if let Ok(reply) = replies.recv() {
             let ack = match reply.result() {
                 Ok(sample) => decode::<RegisterAck>(&sample.payload().to_bytes())
                     .map_err(|e| e.context(COORDINATOR, Operation::Register))?,
