@@ -6,6 +6,8 @@ cd "$(dirname "$0")/.."
 source scripts/setup.sh
 setup_rust
 setup_meshio
+# Build the OpenFOAM bridge in the test profile: one profile for everything.
+export TFSI_BRIDGE_PROFILE=dev
 setup_openfoam
 # The OpenFOAM tests fail (rather than skip) when OpenFOAM is missing.
 export TFSI_REQUIRE_OPENFOAM=1
