@@ -9,6 +9,8 @@
 #                              not build it (default: build.sh's cache, rebuilt
 #                              when older than its sources)
 #       TFSI_CACHE             cache root (default ~/.cache/tfsi)
+#       TFSI_OPENFOAM_SPLIT    subdomains per direction for np > 1, e.g. "(1 2 1)"
+#                              (default: np slabs along x)
 set -uo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -63,10 +65,14 @@ trap forward TERM INT HUP
 
 if [ "$np" -gt 1 ]; then
     command -v mpirun >/dev/null 2>&1 || die "mpirun not found (Debian's openfoam package brings OpenMPI)"
+    # Debian's OpenFOAM has no scotch: split into np slabs along x (the
+    # channels' long side) unless TFSI_OPENFOAM_SPLIT says e.g. "(1 2 1)".
+    split="${TFSI_OPENFOAM_SPLIT:-($np 1 1)}"
     cat > system/decomposeParDict <<EOF
 FoamFile { version 2.0; format ascii; class dictionary; object decomposeParDict; }
 numberOfSubdomains $np;
-method scotch;
+method simple;
+simpleCoeffs { n $split; delta 0.001; }
 EOF
     say "decomposePar into $np subdomains"
     decomposePar -force -case "$case_dir" || die "decomposePar failed in $case_dir; its output is above in $log"

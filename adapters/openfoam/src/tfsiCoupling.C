@@ -4,6 +4,8 @@
 #include "fixedGradientFvPatchFields.H"
 #include "addToRunTimeSelectionTable.H"
 
+#include <cstdlib>
+
 namespace Foam
 {
 namespace functionObjects
@@ -24,6 +26,19 @@ double secondsSince(std::chrono::steady_clock::time_point t0)
     (
         std::chrono::steady_clock::now() - t0
     ).count();
+}
+
+
+// functionObjectList turns a FatalError during construction into a warning
+// and runs on without the object, which here would be an uncoupled run with
+// an endless endTime: end the process instead, on every rank.
+[[noreturn]] void fail(const Foam::string& message)
+{
+    Foam::Serr
+        << "\n--> FOAM FATAL ERROR: (tfsiCoupling) " << message.c_str()
+        << "\n" << Foam::endl;
+    Foam::UPstream::exit(1);
+    std::exit(1);
 }
 
 // fixedGradient patches (fixedFluxPressure among them) keep a gradient that
@@ -118,10 +133,11 @@ void Foam::functionObjects::FieldState<GeoField>::save(const GeoField& f)
     hasOld_ = f.nOldTimes() > 0;
     if (f.nOldTimes() > 1)
     {
-        FatalErrorInFunction
-            << "field " << f.name() << " keeps " << f.nOldTimes()
+        OStringStream msg;
+        msg << "field " << f.name() << " keeps " << f.nOldTimes()
             << " old time levels; the coupling rewinds one: use the Euler"
-            << " ddtScheme" << exit(FatalError);
+            << " ddtScheme";
+        fail(msg.str());
     }
     if (hasOld_)
     {
@@ -195,12 +211,12 @@ Foam::functionObjects::tfsiCoupling::tfsiCoupling
         )
     );
 
+    startBridge();
+
     // The coordinator decides when the run ends (finish); a run that reached
     // endTime would call us in Time::run's "finished" branch, where a rewind
     // is ignored.
     time().setEndTime(runTime.value() + 1e9*runTime.deltaTValue());
-
-    startBridge();
     saveCheckpoint();
     serve();
 }
@@ -232,10 +248,11 @@ void Foam::functionObjects::tfsiCoupling::startBridge()
 {
     if (mesh_.nSolutionD() != 2 || mesh_.geometricD()[vector::Z] != -1)
     {
-        FatalErrorInFunction
-            << "tfsiCoupling couples 2D cases only: one cell thick in z with"
+        OStringStream msg;
+        msg << "tfsiCoupling couples 2D cases only: one cell thick in z with"
             << " empty front and back patches (solution directions "
-            << mesh_.solutionD() << ")" << exit(FatalError);
+            << mesh_.solutionD() << ")";
+        fail(msg.str());
     }
 
     // Each cell is represented by its face at the minimum z.
@@ -264,9 +281,9 @@ void Foam::functionObjects::tfsiCoupling::startBridge()
         }
         if (bottom < 0)
         {
-            FatalErrorInFunction
-                << "cell " << celli << " has no face normal to z"
-                << exit(FatalError);
+            OStringStream msg;
+        msg << "cell " << celli << " has no face normal to z";
+        fail(msg.str());
         }
         face f(faces[bottom]);
         if (Sf[bottom].z() < 0)
@@ -342,9 +359,9 @@ void Foam::functionObjects::tfsiCoupling::startBridge()
     Pstream::scatter(error);
     if (!error.empty())
     {
-        FatalErrorInFunction
-            << "cannot start the coupling bridge: " << error.c_str()
-            << exit(FatalError);
+        OStringStream msg;
+        msg << "cannot start the coupling bridge: " << error.c_str();
+        fail(msg.str());
     }
 }
 
@@ -418,9 +435,9 @@ void Foam::functionObjects::tfsiCoupling::replyOk()
         char message[messageSize];
         if (tfsi_bridge_reply_ok(message, messageSize) != 0)
         {
-            FatalErrorInFunction
-                << "cannot answer the coordinator: " << message
-                << exit(FatalError);
+            OStringStream msg;
+        msg << "cannot answer the coordinator: " << message;
+        fail(msg.str());
         }
     }
 }
@@ -434,9 +451,9 @@ void Foam::functionObjects::tfsiCoupling::replyFailed(const string& problem)
         char message[messageSize];
         if (tfsi_bridge_reply_failed(problem.c_str(), message, messageSize) != 0)
         {
-            FatalErrorInFunction
-                << "cannot answer the coordinator: " << message
-                << exit(FatalError);
+            OStringStream msg;
+        msg << "cannot answer the coordinator: " << message;
+        fail(msg.str());
         }
     }
 }
@@ -477,9 +494,9 @@ void Foam::functionObjects::tfsiCoupling::replyAdvance(double solveSeconds)
             ) != 0
         )
         {
-            FatalErrorInFunction
-                << "cannot answer the coordinator: " << message
-                << exit(FatalError);
+            OStringStream msg;
+        msg << "cannot answer the coordinator: " << message;
+        fail(msg.str());
         }
     }
 }
@@ -538,9 +555,9 @@ bool Foam::functionObjects::tfsiCoupling::serve()
 
         if (kind == TFSI_ERROR)
         {
-            FatalErrorInFunction
-                << "the coupling session ended: " << error.c_str()
-                << exit(FatalError);
+            OStringStream msg;
+        msg << "the coupling session ended: " << error.c_str();
+        fail(msg.str());
         }
         else if (kind == TFSI_ADVANCE)
         {
@@ -653,8 +670,9 @@ bool Foam::functionObjects::tfsiCoupling::serve()
         }
         else
         {
-            FatalErrorInFunction
-                << "unknown request kind " << kind << exit(FatalError);
+            OStringStream msg;
+        msg << "unknown request kind " << kind;
+        fail(msg.str());
         }
     }
 }
@@ -668,9 +686,9 @@ bool Foam::functionObjects::tfsiCoupling::execute()
     }
     if (!solving_)
     {
-        FatalErrorInFunction
-            << "OpenFOAM took a time step the coordinator did not ask for"
-            << exit(FatalError);
+        OStringStream msg;
+        msg << "OpenFOAM took a time step the coordinator did not ask for";
+        fail(msg.str());
     }
     replyAdvance(secondsSince(solveStart_));
     serve();

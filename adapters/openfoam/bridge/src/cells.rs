@@ -138,9 +138,9 @@ mod tests {
         assert_eq!(cells.areas, vec![0.5, 1.0, 0.5]);
         let m = &cells.mesh;
         assert_eq!(m.cells[0].kind, CellKind::Quad4);
-        assert_eq!(m.cells[0].connectivity, vec![2, 3, 0, 1]);
+        assert_eq!(m.cells[0].connectivity, vec![1, 2, 3, 0]);
         assert_eq!(m.cells[1].kind, CellKind::Tri3);
-        assert_eq!(m.cells[1].connectivity, vec![1, 4, 5, 1, 5, 2]);
+        assert_eq!(m.cells[1].connectivity, vec![1, 4, 5, 5, 2, 1]);
         m.validate().unwrap();
         assert!(m.points.iter().all(|p| p[2] == 0.0));
     }

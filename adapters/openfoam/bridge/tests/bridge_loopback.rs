@@ -108,6 +108,7 @@ fn requests_reach_the_solver_thread_in_its_cell_order_and_answers_come_back() {
     bad.inputs = inputs([f64::NAN, 0.0]);
     let err = fluid.advance(&bad, t).unwrap_err().to_string();
     assert!(err.contains("not finite"), "{err}");
+    bad.inputs = inputs([0.5, 0.1]);
     bad.inputs.pop();
     let err = fluid.advance(&bad, t).unwrap_err().to_string();
     assert!(err.contains("solid_fraction"), "{err}");

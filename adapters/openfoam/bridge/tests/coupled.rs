@@ -252,7 +252,7 @@ fn a_killed_solver_is_reported_lost_by_name() {
     assert!(killed.success());
     let err = s
         .fluid()
-        .advance(&request(0, 1, 0.0, a), Duration::from_secs(20))
+        .advance(&request(0, 1, 0.0, a), Duration::from_secs(40))
         .unwrap_err();
     assert_eq!(err.participant(), Some("fluid"), "{err}");
     assert!(
@@ -265,4 +265,64 @@ fn a_killed_solver_is_reported_lost_by_name() {
     let status = s.wait_exit(Duration::from_secs(30));
     assert!(!status.success());
     assert!(s.log_text().contains(&s.log.display().to_string()));
+}
+
+/// One advance on `np` ranks: (centroid, velocity, temperature) per cell,
+/// sorted by centroid so that serial and parallel orders compare.
+fn one_step_by_position(np: usize, name: &str) -> Vec<([f64; 2], [f64; 2], f64)> {
+    let dir = scratch(name);
+    let case = prepare(&dir, "couette", DT, 1e-4, &[]);
+    let mut s = launch(&format!("{name}{}", std::process::id()), &case, np, &[]);
+    let reg = s.register();
+    let (inputs, _) = box_inputs(&reg, in_plate, PLATE_U, PLATE_T);
+    let mut out = Vec::new();
+    for step in 0..2u64 {
+        let t = step as f64 * DT;
+        out = s.advance(&request(step, 0, t, inputs.clone())).outputs;
+        s.fluid()
+            .commit(step, t + DT, Duration::from_secs(20))
+            .unwrap();
+    }
+    s.fluid()
+        .finish("test done", Duration::from_secs(30))
+        .unwrap();
+    assert!(
+        s.wait_exit(Duration::from_secs(60)).success(),
+        "{}",
+        s.log_text()
+    );
+    let (centroids, _) = cell_geometry(&reg);
+    let u = field(&out, "velocity");
+    let t = field(&out, "temperature");
+    let mut cells: Vec<_> = centroids
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| (c, [u.values[2 * i], u.values[2 * i + 1]], t.values[i]))
+        .collect();
+    cells.sort_by(|a, b| (a.0[1], a.0[0]).partial_cmp(&(b.0[1], b.0[0])).unwrap());
+    cells
+}
+
+#[test]
+fn two_ranks_agree_with_serial() {
+    if !openfoam_ready() {
+        return;
+    }
+    let serial = one_step_by_position(1, "serial");
+    let parallel = one_step_by_position(2, "parallel");
+    assert_eq!(serial.len(), parallel.len());
+    let u_scale = PLATE_U[0];
+    let worst = serial
+        .iter()
+        .zip(&parallel)
+        .map(|(a, b)| ((a.1[0] - b.1[0]).abs() / u_scale).max((a.2 - b.2).abs() / a.2))
+        .fold(0.0, f64::max);
+    eprintln!("np 2 vs serial: largest relative difference {worst:.2e}");
+    for (a, b) in serial.iter().zip(&parallel) {
+        assert!((a.0[0] - b.0[0]).abs() < 1e-12 && (a.0[1] - b.0[1]).abs() < 1e-12);
+        for c in 0..2 {
+            assert!((a.1[c] - b.1[c]).abs() <= 1e-6 * u_scale, "{a:?} vs {b:?}");
+        }
+        assert!((a.2 - b.2).abs() <= 1e-6 * a.2, "{a:?} vs {b:?}");
+    }
 }

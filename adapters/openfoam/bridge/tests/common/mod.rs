@@ -8,8 +8,8 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use tfsi_protocol::{
-    AdvanceRequest, AdvanceResponse, Coordinator, CoordinatorOptions, FieldData, ParticipantHandle,
-    Register,
+    AdvanceRequest, AdvanceResponse, Coordinator, CoordinatorOptions, FieldData, Liveness,
+    ParticipantHandle, Register,
 };
 
 pub fn repo() -> PathBuf {
@@ -102,7 +102,15 @@ pub struct Session {
 
 /// Open a coordinator and spawn run_participant.sh on `case` as `fluid`.
 pub fn launch(run: &str, case: &Path, np: usize, env: &[(&str, &str)]) -> Session {
-    let coordinator = Coordinator::open(run, &CoordinatorOptions::default()).unwrap();
+    // Generous liveness: the tests share two cores with OpenFOAM and MPI.
+    let options = CoordinatorOptions {
+        liveness: Liveness {
+            lost_after: Duration::from_secs(10),
+            ..Liveness::default()
+        },
+        ..CoordinatorOptions::default()
+    };
+    let coordinator = Coordinator::open(run, &options).unwrap();
     let log = case.parent().unwrap().join("fluid.log");
     let file = std::fs::File::create(&log).unwrap();
     let mut cmd = Command::new(adapter().join("run_participant.sh"));
@@ -132,11 +140,25 @@ impl Session {
     }
 
     pub fn register(&mut self) -> Register {
-        let reg = self
-            .coordinator
-            .wait_for_registrations(&["fluid"], Duration::from_secs(120))
-            .unwrap_or_else(|e| panic!("{e}\n--- fluid log ---\n{}", self.log_text()))
-            .remove(0);
+        // In short slices, so that a participant that died is reported at once.
+        let start = Instant::now();
+        let reg = loop {
+            match self
+                .coordinator
+                .wait_for_registrations(&["fluid"], Duration::from_millis(500))
+            {
+                Ok(mut regs) => break regs.remove(0),
+                Err(e) => {
+                    let exited = self.child.try_wait().unwrap();
+                    if exited.is_some() || start.elapsed() > Duration::from_secs(120) {
+                        panic!(
+                            "{e} (participant exit: {exited:?})\n--- fluid log ---\n{}",
+                            self.log_text()
+                        );
+                    }
+                }
+            }
+        };
         self.registration = Some(reg.clone());
         reg
     }
