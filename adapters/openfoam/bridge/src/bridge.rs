@@ -2,7 +2,7 @@
 //! ([`tfsi_protocol::serve`]) runs on a background thread with a
 //! [`Participant`] that hands every request to the OpenFOAM thread over a
 //! channel and waits for its answer. The OpenFOAM thread (the functionObject)
-//! pulls requests with [`Bridge::next`] and answers with [`Bridge::reply`].
+//! pulls requests with [`Bridge::next_request`] and answers with [`Bridge::reply`].
 
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::thread::JoinHandle;
@@ -129,7 +129,7 @@ impl FoamParticipant {
         };
         for (d, &c) in self.cells.dof_to_cell.iter().enumerate() {
             let chi = weight.values[d] / self.cells.areas[c];
-            if !(chi >= 0.0 && chi <= 1.0 + CHI_SLACK) {
+            if !(0.0..=1.0 + CHI_SLACK).contains(&chi) {
                 return Err(format!(
                     "penalty_weight of cell {d} is {} m², outside [0, cell area {} m²]: \
                      the weights must be integrals over the registered cells",
@@ -310,7 +310,7 @@ impl Bridge {
 
     /// Block until the coordinator's next request. When the session has
     /// ended (coordinator lost, registration refused, ...) the error says why.
-    pub fn next(&mut self) -> Result<Request, BridgeError> {
+    pub fn next_request(&mut self) -> Result<Request, BridgeError> {
         if let Some(p) = self.pending {
             return Err(BridgeError::Usage(format!(
                 "a request is still unanswered ({p:?}); reply before asking for the next"
@@ -335,7 +335,7 @@ impl Bridge {
         }
     }
 
-    /// Answer the request last returned by [`Bridge::next`].
+    /// Answer the request last returned by [`Bridge::next_request`].
     pub fn reply(&mut self, reply: Reply) -> Result<(), BridgeError> {
         let expected = self
             .pending

@@ -45,7 +45,7 @@ pub fn from_polygons(
     offsets: &[usize],
     nodes: &[usize],
 ) -> Result<FoamCells, BridgeError> {
-    if points_xy.len() % 2 != 0 {
+    if points_xy.len() % 2 == 1 {
         return Err(BridgeError::InvalidInput(format!(
             "{} point coordinates is not a multiple of 2",
             points_xy.len()

@@ -143,7 +143,7 @@ pub unsafe extern "C" fn tfsi_bridge_wait(
         if request.is_null() {
             return Err("a null request pointer".to_string());
         }
-        let r = b.next().map_err(|e| e.to_string())?;
+        let r = b.next_request().map_err(|e| e.to_string())?;
         let out = &mut *request;
         out.iteration = 0;
         out.step = 0;

@@ -38,7 +38,7 @@ fn requests_reach_the_solver_thread_in_its_cell_order_and_answers_come_back() {
     let foam = std::thread::spawn(move || {
         let mut seen = Vec::new();
         loop {
-            match bridge.next() {
+            match bridge.next_request() {
                 Ok(Request::Advance(a)) => {
                     seen.push(a.clone());
                     if a.iteration == 1 {
@@ -134,6 +134,6 @@ fn a_lost_coordinator_ends_the_wait_with_an_error() {
         .wait_for_registrations(&["fluid"], Duration::from_secs(20))
         .unwrap();
     coordinator.close().unwrap();
-    let err = bridge.next().unwrap_err().to_string();
+    let err = bridge.next_request().unwrap_err().to_string();
     assert!(err.contains("coordinator"), "{err}");
 }
