@@ -9,7 +9,9 @@ use std::path::Path;
 use std::process::Command;
 
 use record_common::*;
-use tfsi_coordinator::record::{export_vtu, inputs_of, outputs_of, summary, RunRecord};
+use tfsi_coordinator::record::{
+    export_vtu, inputs_of, outputs_of, summary, FieldResidual, RunRecord, StepRecord, StepsCsv,
+};
 
 /// steps.csv as columns by name.
 fn read_csv(path: &Path) -> Vec<BTreeMap<String, String>> {
@@ -123,6 +125,78 @@ fn summary_table_matches_steps_csv() {
     assert!(text.contains("participant solid: 2D mesh, 15 points, 8 cells (quad4), space Q1"));
     assert!(text.contains("3 accepted steps, 9 iterations, 45 field frames"));
     assert!(!text.contains("TRUNCATED") && !text.contains("not accepted"));
+}
+
+#[test]
+fn steps_csv_numbers_read_back_exactly_and_stay_short() {
+    let dir = dir("record_csv_numbers");
+    let path = dir.join("steps.csv");
+    let mut csv = StepsCsv::create(&path).unwrap();
+    let awkward = [
+        1e-300,
+        -6.02214076e23,
+        0.1 + 0.2,
+        -0.0,
+        f64::from_bits(1),
+        2.5e-5,
+        f64::INFINITY,
+    ];
+    let mut step = StepRecord {
+        step: 0,
+        time: 1e-9,
+        iterations: 1,
+        converged: true,
+        residuals: vec![FieldResidual {
+            field: "temperature".into(),
+            absolute: awkward[0],
+            relative: f64::NAN,
+        }],
+        solid_force: vec![awkward[1], awkward[2]],
+        solid_heat: awkward[3],
+        timings: BTreeMap::new(),
+    };
+    csv.append(&step).unwrap();
+    step.step = 1;
+    step.time = awkward[4];
+    step.residuals[0].absolute = awkward[5];
+    step.solid_heat = awkward[6];
+    csv.append(&step).unwrap();
+    let rows = read_csv(&path);
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.len() < 400, "{text}");
+    let num = |r: &BTreeMap<String, String>, k: &str| r[k].parse::<f64>().unwrap().to_bits();
+    assert_eq!(num(&rows[0], "time"), 1e-9f64.to_bits());
+    assert_eq!(
+        num(&rows[0], "residual_temperature_abs"),
+        awkward[0].to_bits()
+    );
+    assert!(rows[0]["residual_temperature_rel"]
+        .parse::<f64>()
+        .unwrap()
+        .is_nan());
+    assert_eq!(num(&rows[0], "force_x"), awkward[1].to_bits());
+    assert_eq!(num(&rows[0], "force_y"), awkward[2].to_bits());
+    assert_eq!(num(&rows[0], "heat_rate"), awkward[3].to_bits());
+    assert_eq!(num(&rows[1], "time"), awkward[4].to_bits());
+    assert_eq!(
+        num(&rows[1], "residual_temperature_abs"),
+        awkward[5].to_bits()
+    );
+    assert_eq!(num(&rows[1], "heat_rate"), awkward[6].to_bits());
+
+    // A row whose columns differ from the header's is refused, naming it.
+    step.step = 2;
+    step.residuals[0].field = "velocity".into();
+    let e = csv.append(&step).unwrap_err().to_string();
+    assert!(
+        e.contains("step 2") && e.contains("velocity") && e.contains("temperature"),
+        "{e}"
+    );
+    step.residuals[0].field = "temperature".into();
+    step.solid_force.push(0.0);
+    let e = csv.append(&step).unwrap_err().to_string();
+    assert!(e.contains("3 components"), "{e}");
+    assert_eq!(read_csv(&path).len(), 2);
 }
 
 #[test]

@@ -8,6 +8,22 @@ use std::path::{Path, PathBuf};
 use super::json::StepRecord;
 use super::{check_name, RecordError};
 
+/// The shortest text that reads back to exactly `x`: plain for moderate
+/// magnitudes, exponent form for tiny or huge ones (plain `{}` would spell
+/// out every zero of 1e-300); `NaN`, `inf`, `-inf` as Python reads them.
+struct Num(f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let a = self.0.abs();
+        if self.0 == 0.0 || !self.0.is_finite() || (1e-4..1e15).contains(&a) {
+            write!(f, "{}", self.0)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
 /// Writes `steps.csv`: a header, then one row per accepted step, each
 /// flushed to the file as it is appended.
 ///
@@ -96,15 +112,18 @@ impl StepsCsv {
         let _ = write!(
             self.line,
             "{},{},{},{}",
-            step.time, step.step, step.iterations, step.converged
+            Num(step.time),
+            step.step,
+            step.iterations,
+            step.converged
         );
         for r in &step.residuals {
-            let _ = write!(self.line, ",{},{}", r.absolute, r.relative);
+            let _ = write!(self.line, ",{},{}", Num(r.absolute), Num(r.relative));
         }
-        for f in &step.solid_force {
-            let _ = write!(self.line, ",{f}");
+        for &f in &step.solid_force {
+            let _ = write!(self.line, ",{}", Num(f));
         }
-        let _ = writeln!(self.line, ",{}", step.solid_heat);
+        let _ = writeln!(self.line, ",{}", Num(step.solid_heat));
         // One write per row, straight to the file: a crash keeps whole rows.
         self.file
             .write_all(self.line.as_bytes())
