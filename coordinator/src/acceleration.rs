@@ -314,6 +314,8 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 #[cfg(test)]
+// One field spanning the whole interface vector is what `vec![0..n]` means here.
+#[allow(clippy::single_range_in_vec_init)]
 mod tests {
     use super::*;
     use nalgebra::{DMatrix, DVector};

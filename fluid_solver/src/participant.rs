@@ -173,7 +173,7 @@ impl Participant for FluidParticipant {
             ));
         }
         self.checkpointed = None;
-        if self.write_every > 0 && step % self.write_every as u64 == 0 {
+        if self.write_every > 0 && step.is_multiple_of(self.write_every as u64) {
             self.write()?;
         }
         Ok(())

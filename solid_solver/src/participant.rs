@@ -134,7 +134,7 @@ impl Participant for SolidParticipant {
                 s.step, s.time
             ));
         }
-        if self.write_every > 0 && s.step % self.write_every == 0 {
+        if self.write_every > 0 && s.step.is_multiple_of(self.write_every) {
             self.write().map_err(|e| e.to_string())?;
         }
         Ok(())

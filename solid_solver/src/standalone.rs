@@ -39,7 +39,7 @@ pub fn run(path: &Path, output: Option<PathBuf>) -> Result<State, SolidError> {
         solver.solve_step(dt, &loads)?;
         solver.commit()?;
         let last = step == n_steps;
-        if last || (every > 0 && step % every == 0) {
+        if last || (every > 0 && step.is_multiple_of(every)) {
             writer.write(solver.mesh(), solver.coefficients(), solver.state())?;
         }
         info!(
