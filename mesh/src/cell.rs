@@ -19,6 +19,19 @@ pub enum CellKind {
 }
 
 impl CellKind {
+    /// Every kind the project knows, lowest dimension first.
+    pub const ALL: [CellKind; 9] = [
+        CellKind::Point1,
+        CellKind::Line2,
+        CellKind::Line3,
+        CellKind::Tri3,
+        CellKind::Tri6,
+        CellKind::Quad4,
+        CellKind::Quad9,
+        CellKind::Tet4,
+        CellKind::Hex8,
+    ];
+
     /// Topological dimension of the reference cell.
     pub fn dim(self) -> usize {
         match self {
@@ -174,19 +187,7 @@ impl CellKind {
     }
 
     pub fn from_gmsh_type(t: i32) -> Option<CellKind> {
-        [
-            CellKind::Point1,
-            CellKind::Line2,
-            CellKind::Line3,
-            CellKind::Tri3,
-            CellKind::Tri6,
-            CellKind::Quad4,
-            CellKind::Quad9,
-            CellKind::Tet4,
-            CellKind::Hex8,
-        ]
-        .into_iter()
-        .find(|k| k.gmsh_type() == t)
+        CellKind::ALL.into_iter().find(|k| k.gmsh_type() == t)
     }
 
     pub fn name(self) -> &'static str {

@@ -531,21 +531,12 @@ fn element_tag_of(mesh: &Mesh, tags: &[Vec<u64>], cell: usize) -> u64 {
 }
 
 fn supported_types(dim: i32) -> String {
-    [
-        CellKind::Line2,
-        CellKind::Line3,
-        CellKind::Tri3,
-        CellKind::Tri6,
-        CellKind::Quad4,
-        CellKind::Quad9,
-        CellKind::Tet4,
-        CellKind::Hex8,
-    ]
-    .iter()
-    .filter(|k| k.dim() as i32 == dim)
-    .map(|k| format!("{} ({})", k.gmsh_type(), k.name()))
-    .collect::<Vec<_>>()
-    .join(", ")
+    CellKind::ALL[1..]
+        .iter()
+        .filter(|k| k.dim() as i32 == dim)
+        .map(|k| format!("{} ({})", k.gmsh_type(), k.name()))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Twice the signed area of a 2D cell's vertex polygon (positive when
