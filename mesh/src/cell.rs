@@ -276,17 +276,7 @@ mod tests {
 
     #[test]
     fn node_counts_match_reference_nodes() {
-        for k in [
-            CellKind::Point1,
-            CellKind::Line2,
-            CellKind::Line3,
-            CellKind::Tri3,
-            CellKind::Tri6,
-            CellKind::Quad4,
-            CellKind::Quad9,
-            CellKind::Tet4,
-            CellKind::Hex8,
-        ] {
+        for k in CellKind::ALL {
             assert_eq!(k.reference_nodes().len(), k.n_nodes(), "{k:?}");
             assert_eq!(CellKind::from_gmsh_type(k.gmsh_type()), Some(k));
         }

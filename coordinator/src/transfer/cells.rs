@@ -4,7 +4,9 @@
 
 use tfsi_mesh::element::shape;
 use tfsi_mesh::geometry::polyhedron::Faces;
-use tfsi_mesh::geometry::{polygon_area, Aabb, ConvexPolyhedron, InverseMap, Plane, Point2};
+use tfsi_mesh::geometry::{
+    polygon_area, polygon_extent, Aabb, ConvexPolyhedron, InverseMap, Plane, Point2,
+};
 use tfsi_mesh::{CellKind, Mesh};
 
 use super::TransferError;
@@ -188,7 +190,7 @@ impl CellSet {
             if polygon_area(&p) < 0.0 {
                 p.reverse();
             }
-            let size = extent2(&p);
+            let size = polygon_extent(&p);
             let area = polygon_area(&p);
             if area.is_nan() || area <= 1e-12 * size * size {
                 return Err(bad(format!("degenerate polygon (area {area:.3e})")));
@@ -300,15 +302,4 @@ impl CellSet {
             .max()
             .unwrap_or(1)
     }
-}
-
-fn extent2(p: &[Point2]) -> f64 {
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for q in p {
-        for d in 0..2 {
-            lo[d] = lo[d].min(q[d]);
-            hi[d] = hi[d].max(q[d]);
-        }
-    }
-    (hi[0] - lo[0]).max(hi[1] - lo[1])
 }

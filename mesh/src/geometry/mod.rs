@@ -21,7 +21,7 @@ pub mod polyhedron;
 pub use bvh::{Aabb, BoxTree};
 pub use inverse::{reference_coordinates, InverseMap};
 pub use pieces::SimplexRule;
-pub use polygon::{clip_convex_polygon, polygon_area, Point2};
+pub use polygon::{clip_convex_polygon, extent as polygon_extent, polygon_area, Point2};
 pub use polyhedron::{ConvexPolyhedron, Plane};
 
 #[inline]

@@ -20,7 +20,7 @@ pub fn polygon_area(p: &[Point2]) -> f64 {
 }
 
 /// Largest extent of the points' bounding box.
-fn extent(p: &[Point2]) -> f64 {
+pub fn extent(p: &[Point2]) -> f64 {
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for q in p {
         for d in 0..2 {
