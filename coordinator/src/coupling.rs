@@ -224,7 +224,7 @@ impl Coupling<'_> {
                         FieldData::new("penalty_weight", 1, weight.clone()),
                         FieldData::new("solid_velocity", dim, u_target.clone()),
                         FieldData::new("solid_temperature", 1, t_target.clone()),
-                        FieldData::new("solid_fraction", 1, chi),
+                        FieldData::new("solid_fraction", 1, chi.clone()),
                     ],
                 };
                 let fluid_out = self.fluid.advance(&fluid_req)?;
@@ -355,6 +355,8 @@ impl Coupling<'_> {
                             ("penalty_weight", 1, weight.as_slice()),
                             ("solid_velocity", dim, u_target.as_slice()),
                             ("solid_temperature", 1, t_target.as_slice()),
+                            // For output only, but an input: re-driving needs it.
+                            ("solid_fraction", 1, chi.as_slice()),
                             ("velocity", dim, u_f),
                             ("temperature", 1, t_f),
                         ],

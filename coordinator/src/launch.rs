@@ -7,6 +7,45 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+use tfsi_protocol::{ENV_CONNECT, ENV_PARTICIPANT, ENV_RUN};
+
+/// Start participant `name` the way `coordinator up` does: `program
+/// participant <config> --output <output>`, with the run's zenoh endpoint,
+/// run id and its name in the environment, stdout and stderr to `log`.
+pub fn spawn_participant(
+    name: &str,
+    program: &Path,
+    config: &Path,
+    output: &Path,
+    connect: &str,
+    run: &str,
+    log: &Path,
+) -> Result<ChildProcess, LaunchError> {
+    let args: Vec<OsString> = vec![
+        "participant".into(),
+        config.as_os_str().to_owned(),
+        "--output".into(),
+        output.as_os_str().to_owned(),
+    ];
+    ChildProcess::spawn(
+        name,
+        program,
+        &args,
+        &participant_env(connect, run, name),
+        log,
+    )
+}
+
+/// The environment a participant needs: where to connect, the run id and
+/// its own name (what a participant started by hand must be given).
+pub fn participant_env(connect: &str, run: &str, participant: &str) -> Vec<(String, String)> {
+    vec![
+        (ENV_CONNECT.to_string(), connect.to_string()),
+        (ENV_RUN.to_string(), run.to_string()),
+        (ENV_PARTICIPANT.to_string(), participant.to_string()),
+    ]
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum LaunchError {
     #[error("cannot find the `{program}` executable next to the coordinator ({dir}) or on PATH; build the workspace first (`cargo build --release`)")]

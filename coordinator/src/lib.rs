@@ -6,7 +6,8 @@
 //! - [`acceleration`]: constant, Aitken and IQN-ILS fixed-point acceleration;
 //! - [`coupling`]: the staggered fixed-point loop over participants;
 //! - [`run`], [`launch`], [`check`]: `coordinator up` and `check`;
-//! - [`record`]: the MCAP record, steps.csv and replay.
+//! - [`record`]: the MCAP record, steps.csv and replay;
+//! - [`redrive`]: re-driving one participant from a record.
 
 pub mod acceleration;
 pub mod check;
@@ -14,5 +15,6 @@ pub mod config;
 pub mod coupling;
 pub mod launch;
 pub mod record;
+pub mod redrive;
 pub mod run;
 pub mod transfer;

@@ -12,7 +12,8 @@ use clap::{Parser, Subcommand};
     about = "Couple the thermo-elastic solid and the fluid by the fictitious-domain method",
     long_about = "Couple the thermo-elastic solid and the fluid by the fictitious-domain method.\n\n\
         Typical use:\n  coordinator check cases/couette/tfsi.toml\n  coordinator up cases/couette/tfsi.toml\n  \
-        coordinator replay runs/couette/run.mcap\n  coordinator replay runs/couette/run.mcap --export runs/couette/replay"
+        coordinator replay runs/couette/run.mcap\n  coordinator replay runs/couette/run.mcap --export runs/couette/replay\n  \
+        coordinator replay runs/couette/run.mcap --redrive fluid"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -45,6 +46,20 @@ enum Command {
         /// Write PVD/VTU series of the accepted iterations to this directory.
         #[arg(long)]
         export: Option<PathBuf>,
+        /// Start this participant alone (from the prepared config next to
+        /// the record), feed it the recorded inputs of every recorded
+        /// iteration and compare its outputs with the recorded ones; exits
+        /// non-zero when a field differs by more than --tolerance.
+        #[arg(long, value_name = "PARTICIPANT", value_parser = ["fluid", "solid"])]
+        redrive: Option<String>,
+        /// Largest accepted difference of a re-driven field, relative to the
+        /// field's largest recorded magnitude.
+        #[arg(long, default_value_t = 1e-9, requires = "redrive")]
+        tolerance: f64,
+        /// Where the re-driven participant writes its output and log
+        /// (default: <run dir>/redrive/<participant>).
+        #[arg(long, value_name = "DIR", requires = "redrive")]
+        redrive_output: Option<PathBuf>,
     },
 }
 
@@ -83,7 +98,21 @@ fn main() -> ExitCode {
         Command::Check { config } => tfsi_coordinator::check::check(&config).map(|report| {
             println!("{report}");
         }),
-        Command::Replay { record, export } => replay(&record, export.as_deref()),
+        Command::Replay {
+            record,
+            export,
+            redrive,
+            tolerance,
+            redrive_output,
+        } => replay(
+            &record,
+            export.as_deref(),
+            redrive.map(|p| tfsi_coordinator::redrive::RedriveOptions {
+                tolerance,
+                output: redrive_output,
+                ..tfsi_coordinator::redrive::RedriveOptions::new(&p)
+            }),
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -94,7 +123,11 @@ fn main() -> ExitCode {
     }
 }
 
-fn replay(path: &std::path::Path, export: Option<&std::path::Path>) -> Result<(), String> {
+fn replay(
+    path: &std::path::Path,
+    export: Option<&std::path::Path>,
+    redrive: Option<tfsi_coordinator::redrive::RedriveOptions>,
+) -> Result<(), String> {
     use tfsi_coordinator::record::{export_vtu, summary, RunRecord};
     let record = RunRecord::read(path).map_err(|e| e.to_string())?;
     print!("{}", summary(&record));
@@ -102,6 +135,30 @@ fn replay(path: &std::path::Path, export: Option<&std::path::Path>) -> Result<()
         let files = export_vtu(&record, dir).map_err(|e| e.to_string())?;
         for f in files {
             eprintln!("wrote {}", f.display());
+        }
+    }
+    if let Some(options) = redrive {
+        if !(options.tolerance >= 0.0) {
+            return Err(format!(
+                "--tolerance must be a non-negative number, got {}",
+                options.tolerance
+            ));
+        }
+        let report = tfsi_coordinator::redrive::redrive_with(
+            &record,
+            &tfsi_coordinator::redrive::RecordedInputs {
+                record: &record,
+                participant: options.participant.clone(),
+            },
+            &options,
+        )
+        .map_err(|e| e.to_string())?;
+        println!("\n{report}");
+        if !report.passed() {
+            return Err(format!(
+                "re-driven `{}` does not reproduce its recorded outputs within {:.1e} (relative)",
+                report.participant, report.tolerance
+            ));
         }
     }
     Ok(())

@@ -99,3 +99,56 @@ fn data_array(vtu: &str, name: &str) -> Vec<f64> {
 pub fn case(name: &str) -> String {
     std::fs::read_to_string(workspace().join("cases").join(name).join("tfsi.toml")).unwrap()
 }
+
+/// A named Float64 DataArray of a VTU file written by `tfsi_mesh::io`
+/// (`Points` for the coordinates).
+pub fn vtu_array(vtu: &Path, name: &str) -> Vec<f64> {
+    data_array(&std::fs::read_to_string(vtu).unwrap(), name)
+}
+
+/// Whether a VTU file has a DataArray of this name.
+pub fn vtu_has(vtu: &Path, name: &str) -> bool {
+    std::fs::read_to_string(vtu)
+        .unwrap()
+        .contains(&format!("Name=\"{name}\""))
+}
+
+/// The (time, VTU path) entries of a PVD collection, paths made absolute.
+pub fn pvd_entries(pvd: &Path) -> Vec<(f64, PathBuf)> {
+    let text = std::fs::read_to_string(pvd).unwrap();
+    let attr = |line: &str, key: &str| -> Option<String> {
+        let start = line.find(&format!("{key}=\""))? + key.len() + 2;
+        let end = line[start..].find('"')? + start;
+        Some(line[start..end].to_string())
+    };
+    text.lines()
+        .filter(|l| l.contains("<DataSet"))
+        .map(|l| {
+            let t: f64 = attr(l, "timestep").unwrap().parse().unwrap();
+            let file = attr(l, "file").unwrap();
+            (t, pvd.parent().unwrap().join(file))
+        })
+        .collect()
+}
+
+/// Run the coordinator binary with `args`.
+pub fn coordinator(args: &[&std::ffi::OsStr]) -> Output {
+    Command::new(bin_dir().join("coordinator"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// A small transient two-block case: `steps` Euler steps of 0.5 s on a
+/// coarse grid (10 x 10 solid cells), so steps need several iterations.
+pub fn transient_two_blocks(steps: usize) -> String {
+    case("two_blocks")
+        .replace(
+            "end_time = 1.0\ndt = 1.0",
+            &format!("end_time = {:.1}\ndt = 0.5", 0.5 * steps as f64),
+        )
+        .replace("scheme = \"steady\"", "scheme = \"euler\"")
+        .replace("analysis = \"steady\"", "analysis = \"quasi_static\"")
+        .replace("cells = [40, 20]", "cells = [20, 10]")
+        .replace("cells = [20, 20]", "cells = [10, 10]")
+}
