@@ -313,8 +313,11 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
             }
         }
     }
+    // After a failure a participant may be hung (not answering finish):
+    // do not wait long for it.
+    let grace = Duration::from_secs(if result.is_ok() { 10 } else { 2 });
     for c in &mut children {
-        if c.wait_for(Duration::from_secs(10)).is_none() {
+        if c.wait_for(grace).is_none() {
             tracing::warn!("{} did not exit after finish; killing it", c.name);
             c.kill();
         }
