@@ -152,3 +152,120 @@ pub fn transient_two_blocks(steps: usize) -> String {
         .replace("cells = [40, 20]", "cells = [20, 10]")
         .replace("cells = [20, 20]", "cells = [10, 10]")
 }
+
+/// How `coordinator up` in `launch = "manual"` mode says to start one
+/// participant: `VAR=value ... program args...`.
+#[derive(Debug, Clone)]
+pub struct ManualCommand {
+    pub env: Vec<(String, String)>,
+    pub program: String,
+    pub args: Vec<String>,
+}
+
+impl ManualCommand {
+    pub fn env_var(&self, name: &str) -> String {
+        self.env
+            .iter()
+            .find(|(k, _)| k == name)
+            .unwrap_or_else(|| panic!("no {name} in {:?}", self.env))
+            .1
+            .clone()
+    }
+
+    /// Start it as printed (the program from this build's binaries).
+    pub fn spawn(&self, log: &Path) -> std::process::Child {
+        let file = std::fs::File::create(log).unwrap();
+        Command::new(bin_dir().join(&self.program))
+            .args(&self.args)
+            .envs(self.env.iter().cloned())
+            .stdin(std::process::Stdio::null())
+            .stdout(file.try_clone().unwrap())
+            .stderr(file)
+            .spawn()
+            .unwrap()
+    }
+}
+
+/// A `coordinator up` waiting for participants started by hand.
+pub struct ManualRun {
+    pub child: std::process::Child,
+    pub run: PathBuf,
+    pub solid: ManualCommand,
+    pub fluid: ManualCommand,
+    stderr: std::thread::JoinHandle<String>,
+}
+
+/// Start `coordinator up` on `text` with `[network] launch = "manual"`
+/// added, and read the participant commands it prints.
+pub fn up_manual(name: &str, text: &str, network: &str) -> ManualRun {
+    use std::io::BufRead;
+    let out = scratch(name);
+    let case = out.join("tfsi.toml");
+    std::fs::write(
+        &case,
+        format!("{text}\n[network]\nlaunch = \"manual\"\n{network}\n"),
+    )
+    .unwrap();
+    let run = out.join("run");
+    let mut child = Command::new(bin_dir().join("coordinator"))
+        .args(["up", "--quiet", "--output"])
+        .arg(&run)
+        .arg(&case)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in std::io::BufReader::new(stderr).lines() {
+            let Ok(line) = line else { break };
+            let _ = tx.send(line.clone());
+            all.push_str(&line);
+            all.push('\n');
+        }
+        all
+    });
+    let parse = |line: &str| {
+        let mut env = Vec::new();
+        let mut words = line.split_whitespace();
+        let program = loop {
+            let w = words.next().unwrap();
+            match w.split_once('=') {
+                Some((k, v)) => env.push((k.to_string(), v.to_string())),
+                None => break w.to_string(),
+            }
+        };
+        ManualCommand {
+            env,
+            program,
+            args: words.map(String::from).collect(),
+        }
+    };
+    let (mut solid, mut fluid) = (None, None);
+    while solid.is_none() || fluid.is_none() {
+        let line = rx
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .expect("coordinator printed no participant commands");
+        if line.contains("TFSI_PARTICIPANT=solid") {
+            solid = Some(parse(&line));
+        } else if line.contains("TFSI_PARTICIPANT=fluid") {
+            fluid = Some(parse(&line));
+        }
+    }
+    ManualRun {
+        child,
+        run,
+        solid: solid.unwrap(),
+        fluid: fluid.unwrap(),
+        stderr: reader,
+    }
+}
+
+impl ManualRun {
+    /// Wait for the coordinator to end: its exit status and whole stderr.
+    pub fn wait(mut self) -> (std::process::ExitStatus, String) {
+        let status = self.child.wait().unwrap();
+        (status, self.stderr.join().unwrap())
+    }
+}
