@@ -30,3 +30,13 @@ setup_meshio() {
 setup_openfoam() {
     "$(dirname "${BASH_SOURCE[0]}")/../adapters/openfoam/build.sh" >/dev/null
 }
+
+# matplotlib (and meshio) for scripts/benchmark.sh's figures (scripts/figures/*.py).
+setup_plotting() {
+    setup_meshio
+    if ! python3 -c "import matplotlib, numpy" >/dev/null 2>&1; then
+        echo "setup: installing Python matplotlib" >&2
+        python3 -m pip install -q matplotlib numpy 2>/dev/null \
+            || python3 -m pip install -q --break-system-packages matplotlib numpy
+    fi
+}

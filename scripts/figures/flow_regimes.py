@@ -1,0 +1,149 @@
+"""Benchmark 3.3 (flow regimes): inlet profile against the Poiseuille
+parabola, peak speeds in the constriction against the paper, speed and
+temperature snapshots at t = 0.2 and 0.8 s, Peclet numbers, centreline
+temperature profiles, heat into the asperities; tables.
+
+    python3 scripts/figures/flow_regimes.py OUT_DIR SLOW_RUN MODERATE_RUN FAST_RUN
+"""
+
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+import tfsi_out as T
+
+H, L = 1e-3, 8e-3
+X0, X1, HA = 3e-3, 5e-3, 3e-4       # asperities: x range and height
+RHO, C, K = 1000.0, 4200.0, 0.6
+ALPHA = K / (RHO * C)               # thermal diffusivity of water, m^2/s
+REGIMES = [("slow", 5.0, 0.03), ("moderate", 250.0, 1.6), ("fast", 500.0, 3.0)]
+SNAPSHOTS = [0.2, 0.8]
+
+
+def grid(mesh, values):
+    """Nodal values on the structured node grid: (x, y, V[ny, nx])."""
+    p = mesh.points
+    xs = np.unique(np.round(p[:, 0], 12))
+    ys = np.unique(np.round(p[:, 1], 12))
+    ix = np.searchsorted(xs, np.round(p[:, 0], 12))
+    iy = np.searchsorted(ys, np.round(p[:, 1], 12))
+    v = np.full((len(ys), len(xs)), np.nan)
+    v[iy, ix] = values
+    return xs, ys, v
+
+
+def in_gap(p):
+    """Nodes of the constriction that are fluid (between the asperities)."""
+    return (p[:, 0] >= X0) & (p[:, 0] <= X1) & (p[:, 1] > HA) & (p[:, 1] < H - HA)
+
+
+def main(out, *runs):
+    rows, iter_rows = [], []
+    fig_in, ax_in = plt.subplots(figsize=(5, 4))
+    fig_sp, ax_sp = plt.subplots(3, 1, figsize=(9, 5.5))
+    fig_t, ax_t = plt.subplots(3, 2, figsize=(12, 5))
+    fig_c, ax_c = plt.subplots(1, 3, figsize=(14, 4))
+    fig_q, ax_q = plt.subplots(figsize=(6, 4))
+    for r, ((name, v0, paper_peak), run) in enumerate(zip(REGIMES, runs)):
+        inlet = lambda y: 100 * v0 * (H - y) * y
+        inlet_peak = inlet(H / 2)
+        mean_inlet = 100 * v0 * H**3 / 6 / H
+        m02 = T.at_time(run, "fluid", 0.2)
+        m08 = T.at_time(run, "fluid", 0.8)
+        # Inlet profile at x = 0.01 cm (the paper's Figure 11), t = 0.2 s.
+        y, u = T.line(m02, 0, 1e-4, "velocity", component=0)
+        inlet_err = np.abs(u - inlet(y)).max() / inlet_peak
+        ys = np.linspace(0, H, 101)
+        ax_in.plot(inlet(ys) * 100 / inlet_peak, ys * 100, "k-", lw=0.8,
+                   label="100 v0 (H - y) y" if r == 0 else None)
+        ax_in.plot(u * 100 / inlet_peak, y * 100, "o", ms=3, label=f"{name} (v0 = {v0:g})")
+        peaks = []
+        for m in (m02, m08):
+            sp = T.speed(m)
+            peaks.append(sp[in_gap(m.points)].max())
+        overall = T.speed(m02).max()
+        # Peclet numbers: mean inlet speed over the channel height, and the
+        # constriction's peak speed over the gap width.
+        pe_h = mean_inlet * H / ALPHA
+        pe_gap = peaks[0] * (H - 2 * HA) / ALPHA
+        # Centreline temperature: upstream (x = 0.2 cm) and downstream
+        # (x = 0.6 cm) of the asperities, 1 mm from their faces.
+        cl = {}
+        for t, m in zip(SNAPSHOTS, (m02, m08)):
+            x, temp = T.line(m, 1, H / 2, "temperature")
+            cl[t] = (x, temp)
+            up = np.interp(2e-3, x, temp)
+            down = np.interp(6e-3, x, temp)
+            cl[(t, "up")], cl[(t, "down")] = up, down
+            ax_c[r].plot(x * 100, temp, label=f"t = {t} s")
+        ax_c[r].axvspan(X0 * 100, X1 * 100, color="grey", alpha=0.2, label="asperities")
+        ax_c[r].set_title(f"{name}: v0 = {v0:g}, Pe_H = {pe_h:.3g}")
+        ax_c[r].set_xlabel("x [cm]"); ax_c[r].set_ylabel("T at y = H/2 [K]")
+        ax_c[r].legend()
+        # Speed with streamlines at 0.2 s.
+        xs, ysg, sp = grid(m02, T.speed(m02))
+        _, _, ux = grid(m02, m02.point_data["velocity"][:, 0])
+        _, _, uy = grid(m02, m02.point_data["velocity"][:, 1])
+        # No streamlines inside the rock, where the penalty holds the water at rest.
+        _, _, chi = grid(m02, m02.point_data["solid_fraction"])
+        ux = np.ma.masked_where(chi > 0.5, ux)
+        uy = np.ma.masked_where(chi > 0.5, uy)
+        pc = ax_sp[r].pcolormesh(xs * 100, ysg * 100, sp * 100, shading="gouraud", cmap="viridis")
+        ax_sp[r].streamplot(xs * 100, ysg * 100, ux, uy, color="w", linewidth=0.5, density=1.2)
+        ax_sp[r].set_aspect("equal")
+        ax_sp[r].set_title(f"{name} (v0 = {v0:g}): speed [cm/s] at t = 0.2 s, peak in gap {peaks[0]*100:.3g} cm/s")
+        fig_sp.colorbar(pc, ax=ax_sp[r], shrink=0.8)
+        for c, (t, m) in enumerate(zip(SNAPSHOTS, (m02, m08))):
+            xs, ysg, tv = grid(m, m.point_data["temperature"])
+            pc = ax_t[r, c].pcolormesh(xs * 100, ysg * 100, tv, shading="gouraud", cmap="coolwarm",
+                                       vmin=300, vmax=550)
+            ax_t[r, c].contour(xs * 100, ysg * 100, tv, levels=[350, 400, 450, 500, 540], colors="k",
+                               linewidths=0.5)
+            ax_t[r, c].set_aspect("equal")
+            ax_t[r, c].set_title(f"{name}: T [K] at t = {t} s")
+            fig_t.colorbar(pc, ax=ax_t[r, c], shrink=0.8)
+        s = T.steps(run)
+        ax_q.plot(s["time"], s["heat_rate"], label=name)
+        # Mean solid temperature at 0.8 s.
+        ms = T.at_time(run, "solid", 0.8)
+        t_solid = np.asarray(ms.point_data["temperature"])
+        rows.append([
+            name, v0, inlet_peak * 100, float(inlet_err), overall * 100, peaks[0] * 100, peaks[1] * 100,
+            2.5 * inlet_peak * 100, paper_peak, pe_h, pe_gap,
+            float(cl[(0.2, "up")]), float(cl[(0.2, "down")]),
+            float(cl[(0.8, "up")]), float(cl[(0.8, "down")]),
+            float(t_solid.min()), float(t_solid.max()), float(t_solid.mean()),
+        ])
+        it = s["iterations"]
+        iter_rows.append([name, len(it), int(it.sum()), float(it.mean()), int(it.max()),
+                          int((~s["converged"]).sum()), float(s["heat_rate"][-1]), T.run_seconds(run)])
+    ax_in.set_xlabel("u / (25 v0 H^2) (inlet peak = 1) [-]")
+    ax_in.set_ylabel("y [cm]"); ax_in.set_title("inlet profile, x = 0.01 cm, t = 0.2 s")
+    ax_in.legend(fontsize=8)
+    for f, n in [(fig_in, "inlet_profile"), (fig_sp, "speed_t0.2"), (fig_t, "temperature"),
+                 (fig_c, "centreline_temperature")]:
+        f.tight_layout()
+        f.savefig(f"{out}/{n}.png", dpi=110)
+    ax_q.set_xlabel("t [s]"); ax_q.set_ylabel("heat into the asperities [W/m]")
+    ax_q.set_yscale("log"); ax_q.legend(); fig_q.tight_layout()
+    fig_q.savefig(f"{out}/heat_rate.png", dpi=110)
+    T.write_table(f"{out}/regimes", [
+        "regime", "v0", "inlet peak [cm/s]", "inlet max rel. error", "max speed t=0.2 [cm/s]",
+        "gap peak t=0.2 [cm/s]", "gap peak t=0.8 [cm/s]", "2.5 x inlet peak [cm/s]", "paper [cm/s]",
+        "Pe_H = U_mean H/alpha", "Pe_gap = u_gap w/alpha",
+        "T(0.2 cm) t=0.2 [K]", "T(0.6 cm) t=0.2 [K]", "T(0.2 cm) t=0.8 [K]", "T(0.6 cm) t=0.8 [K]",
+        "solid T min t=0.8 [K]", "solid T max t=0.8 [K]", "solid T mean t=0.8 [K]"], rows)
+    T.write_table(f"{out}/iterations", [
+        "regime", "steps", "coupling iterations", "mean per step", "max per step", "unconverged steps",
+        "heat into solid at 0.8 s [W/m]", "run wall time [s]"], iter_rows)
+    for r in rows:
+        print(f"{r[0]}: inlet err {r[3]:.2e}, gap peak {r[5]:.4g} cm/s (2.5x inlet {r[7]:.4g}, paper {r[8]}), "
+              f"Pe_H {r[9]:.3g}, T up/down at 0.8 s {r[13]:.1f}/{r[14]:.1f} K")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], *sys.argv[2:5])
