@@ -118,6 +118,8 @@ pub struct RunSummary {
     /// reported advance time), and in the whole loop.
     pub participant_seconds: f64,
     pub loop_seconds: f64,
+    /// Wall seconds of the commits (participants write output there).
+    pub commit_seconds: f64,
     pub last: Option<StepRecord>,
 }
 
@@ -229,6 +231,9 @@ impl Coupling<'_> {
                 };
                 let fluid_out = self.fluid.advance(&fluid_req)?;
                 lap("fluid", &mut timings);
+                // The participant's own solve inside that round trip: the
+                // rest is the exchange (coupling overhead).
+                timings.insert("fluid_advance".into(), fluid_out.timings.advance_seconds);
                 summary.participant_seconds += fluid_out.timings.advance_seconds;
                 let u_f = field(&fluid_out.outputs, &fluid_name, "velocity", n_fluid, dim)?;
                 let t_f = field(&fluid_out.outputs, &fluid_name, "temperature", n_fluid, 1)?;
@@ -300,6 +305,7 @@ impl Coupling<'_> {
                 };
                 let solid_out = self.solid.advance(&solid_req)?;
                 lap("solid", &mut timings);
+                timings.insert("solid_advance".into(), solid_out.timings.advance_seconds);
                 summary.participant_seconds += solid_out.timings.advance_seconds;
                 let u_new = field(&solid_out.outputs, &solid_name, "velocity", n_solid, dim)?;
                 let t_new = field(&solid_out.outputs, &solid_name, "temperature", n_solid, 1)?;
@@ -422,9 +428,15 @@ impl Coupling<'_> {
                     break;
                 }
             }
-            let (record, new_state) = accepted.expect("max_iterations >= 1");
+            let (mut record, new_state) = accepted.expect("max_iterations >= 1");
+            let commit_started = Instant::now();
             self.fluid.commit(step, t + s.dt)?;
             self.solid.commit(step, t + s.dt)?;
+            // Participants write their output at commit.
+            record
+                .timings
+                .insert("commit".into(), commit_started.elapsed().as_secs_f64());
+            summary.commit_seconds += commit_started.elapsed().as_secs_f64();
             if !record.converged {
                 summary.unconverged_steps += 1;
                 tracing::warn!(

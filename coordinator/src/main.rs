@@ -86,11 +86,13 @@ fn main() -> ExitCode {
         })
         .map(|(s, dir)| {
             eprintln!(
-                "coordinator: {} steps, {} coupling iterations ({} steps not converged) in {:.2} s; output in {}",
+                "coordinator: {} steps, {} coupling iterations ({} steps not converged) in {:.3} s (participants' solves {:.3} s, commits {:.3} s); output in {}",
                 s.steps,
                 s.iterations,
                 s.unconverged_steps,
                 s.loop_seconds,
+                s.participant_seconds,
+                s.commit_seconds,
                 dir.display()
             );
         })
