@@ -56,6 +56,13 @@ def wall_layer(y, t):
                                      + np.vectorize(erfc)((1 - y) / (2 * np.sqrt(KAPPA_F * t))))
 
 
+def maybe_at_time(run, participant, t):
+    try:
+        return T.at_time(run, participant, t)
+    except SystemExit:
+        return None
+
+
 def main(out, *pairs):
     runs = dict(p.split("=", 1) for p in pairs)
     if not runs:
@@ -64,15 +71,19 @@ def main(out, *pairs):
     prof = {}
     for res in order:
         for t in TIMES:
-            m = T.at_time(runs[res], "fluid", t)
-            prof[(res, t)] = T.line(m, 0, X_PROBE, "temperature")
+            m = maybe_at_time(runs[res], "fluid", t)
+            if m is not None:
+                prof[(res, t)] = T.line(m, 0, X_PROBE, "temperature")
+    # A run still going (or stopped) contributes the times it reached.
+    have = {t: [r for r in order if (r, t) in prof] for t in TIMES}
     best = order[-1]
+    best_t = {t: have[t][-1] for t in TIMES if have[t]}
     # Profiles at x = 2 m.
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
-    for t in TIMES:
-        y, v = prof[(best, t)]
-        l, = ax[0].plot(v, y, label=f"t = {t:g} s ({best})")
-        for res, style in zip(order[:-1], [":", "--"]):
+    for t in best_t:
+        y, v = prof[(best_t[t], t)]
+        l, = ax[0].plot(v, y, label=f"t = {t:g} s ({best_t[t]})")
+        for res, style in zip(have[t][:-1], [":", "--"]):
             yc, vc = prof[(res, t)]
             ax[0].plot(vc, yc, style, color=l.get_color(), lw=0.8)
         yy = np.linspace(0, 0.01, 200)
@@ -88,14 +99,15 @@ def main(out, *pairs):
 
     # Values with error estimates.
     rows = []
-    for t in TIMES:
+    for t in best_t:
         quantities = []
         for ys in Y_SAMPLES:
-            vals = [float(np.interp(ys, *prof[(r, t)])) for r in order]
+            vals = [float(np.interp(ys, *prof[(r, t)])) for r in have[t]]
             quantities.append((f"T(y = {ys:g} m)", vals))
-        quantities.append(("cross-section mean T", [simpson_mean(*prof[(r, t)]) for r in order]))
+        quantities.append(("cross-section mean T", [simpson_mean(*prof[(r, t)]) for r in have[t]]))
         for name, vals in quantities:
-            row = [t, name] + vals + [float("nan")] * (3 - len(vals))
+            by_res = dict(zip(have[t], vals))
+            row = [t, name] + [by_res.get(r, float("nan")) for r in ("coarse", "medium", "fine")]
             if len(vals) == 3:
                 p, err = richardson(*vals)
                 row += [p, err]
@@ -112,13 +124,15 @@ def main(out, *pairs):
     # Snapshots (finest run).
     fig, ax = plt.subplots(len(TIMES), 2, figsize=(13, 2.4 * len(TIMES)))
     for i, t in enumerate(TIMES):
-        m = T.at_time(runs[best], "fluid", t)
+        if t not in best_t:
+            continue
+        m = T.at_time(runs[best_t[t]], "fluid", t)
         tri = T.linear_cells(m)
         p = m.points
         pc = ax[i, 0].tripcolor(p[:, 0], p[:, 1], tri, m.point_data["temperature"], cmap="coolwarm",
                                 shading="gouraud", vmin=T_IN, vmax=T_WALL)
         fig.colorbar(pc, ax=ax[i, 0]); ax[i, 0].set_aspect("equal")
-        ax[i, 0].set_title(f"T [K], t = {t:g} s")
+        ax[i, 0].set_title(f"T [K], t = {t:g} s ({best_t[t]})")
         pc = ax[i, 1].tripcolor(p[:, 0], p[:, 1], tri, T.speed(m), shading="gouraud")
         fig.colorbar(pc, ax=ax[i, 1]); ax[i, 1].set_aspect("equal")
         ax[i, 1].set_title(f"|u| [m/s], t = {t:g} s")
@@ -139,9 +153,12 @@ def main(out, *pairs):
     srows = []
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for res in order:
-        vm, smin, smax, dmax, lift = [], [], [], [], []
+        vm, smin, smax, dmax, lift, tt = [], [], [], [], [], []
         for t in TIMES:
-            m = T.at_time(runs[res], "solid", t)
+            m = maybe_at_time(runs[res], "solid", t)
+            if m is None:
+                continue
+            tt.append(t)
             s = np.vstack([np.asarray(b) for b in m.cell_data["stress"]])
             v = np.concatenate([np.asarray(b).ravel() for b in m.cell_data["von_mises_stress"]])
             d = np.asarray(m.point_data["displacement"])
@@ -151,10 +168,12 @@ def main(out, *pairs):
             # Lift of the bottom asperities' tops (y = 0.25 m): the heated base layer's expansion.
             top = np.abs(m.points[:, 1] - 0.25) < 1e-9
             lift.append(d[top, 1].mean())
-            srows.append([res, t, v.max(), inplane[:, :2].min(), inplane[:, :2].max(), dmax[-1], lift[-1]])
-        ax[0].plot(TIMES, np.array(smin) / 1e6, "o-", label=f"min normal stress ({res})")
-        ax[0].plot(TIMES, np.array(smax) / 1e6, "s--", label=f"max normal stress ({res})")
-        ax[1].plot(TIMES, np.array(lift) * 1e6, "o-", label=f"FE ({res})")
+            temp = np.asarray(m.point_data["temperature"])
+            srows.append([res, t, v.max(), inplane[:, :2].min(), inplane[:, :2].max(), dmax[-1], lift[-1],
+                          temp.min(), temp.max(), temp.mean()])
+        ax[0].plot(tt, np.array(smin) / 1e6, "o-", label=f"min normal stress ({res})")
+        ax[0].plot(tt, np.array(smax) / 1e6, "s--", label=f"max normal stress ({res})")
+        ax[1].plot(tt, np.array(lift) * 1e6, "o-", label=f"FE ({res})")
     ts = np.linspace(0.05, 4, 100)
     # Lift: the heated base layer (penetration 2 sqrt(kappa t/pi) of a 100 K
     # step) expands by (1+nu)/(1-nu) alpha dT in y under lateral constraint.
@@ -168,12 +187,14 @@ def main(out, *pairs):
     ax[1].legend(fontsize=8); ax[1].set_title("displacement")
     fig.tight_layout(); fig.savefig(f"{out}/solid_response.png", dpi=110)
     for name, val in hand.items():
-        srows.append(["hand", "", name, val, "", "", ""])
+        srows.append(["hand", "", name, val, "", "", "", "", "", ""])
     for t in TIMES:
         srows.append(["hand", t, "lift (1+nu)/(1-nu) a dT 2 sqrt(kappa t/pi)", "", "", "",
-                      float((1 + NU) / (1 - NU) * ALPHA_S * dT_base * 2 * math.sqrt(KAPPA_S * t / math.pi))])
+                      float((1 + NU) / (1 - NU) * ALPHA_S * dT_base * 2 * math.sqrt(KAPPA_S * t / math.pi)),
+                      "", "", ""])
     T.write_table(f"{out}/solid", ["resolution", "t [s]", "max von Mises [Pa]", "min normal stress [Pa]",
-                                   "max normal stress [Pa]", "max |d| [m]", "lift of bottom tops [m]"], srows)
+                                   "max normal stress [Pa]", "max |d| [m]", "lift of bottom tops [m]",
+                                   "solid T min [K]", "solid T max [K]", "solid T mean [K]"], srows)
 
     # Iterations and run times.
     irows = []
@@ -187,7 +208,7 @@ def main(out, *pairs):
                                         "run wall time [s]"], irows)
     for r in rows:
         if r[1] in ("T(y = 0.5 m)", "cross-section mean T"):
-            print(f"t={r[0]}: {r[1]} = {r[2:5]} (order {r[5]}, err {r[6]})")
+            print(f"t={r[0]}: {r[1]} = {[round(float(v), 3) for v in r[2:5]]} (order {r[5]}, err {r[6]})")
 
 
 if __name__ == "__main__":

@@ -42,13 +42,18 @@ def in_gap(p):
 
 
 def main(out, *runs):
+    import os
+    # Regimes not run (yet) at this resolution are left out of the figures.
+    present = [(reg, run) for reg, run in zip(REGIMES, runs) if os.path.isfile(os.path.join(run, "fluid.pvd"))]
+    if not present:
+        raise SystemExit(f"no flow_regimes runs in {runs}: run scripts/benchmark.sh flow_regimes first")
     rows, iter_rows = [], []
     fig_in, ax_in = plt.subplots(figsize=(5, 4))
     fig_sp, ax_sp = plt.subplots(3, 1, figsize=(9, 5.5))
     fig_t, ax_t = plt.subplots(3, 2, figsize=(12, 5))
     fig_c, ax_c = plt.subplots(1, 3, figsize=(14, 4))
     fig_q, ax_q = plt.subplots(figsize=(6, 4))
-    for r, ((name, v0, paper_peak), run) in enumerate(zip(REGIMES, runs)):
+    for r, ((name, v0, paper_peak), run) in enumerate(present):
         inlet = lambda y: 100 * v0 * (H - y) * y
         inlet_peak = inlet(H / 2)
         mean_inlet = 100 * v0 * H**3 / 6 / H
