@@ -2,10 +2,15 @@
 //! elimination that keeps symmetry, and a factorisation that is computed
 //! once and reused for many right-hand sides.
 
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LdltRef, SymbolicCholesky, SymmetricOrdering,
+};
 use faer::sparse::linalg::solvers::{Llt, Lu};
 pub use faer::sparse::Triplet;
-use faer::sparse::{SparseColMat, SparseRowMat};
+use faer::sparse::{SparseColMat, SparseRowMat, SymbolicSparseRowMat};
 use faer::{MatMut, Side};
 use rayon::prelude::*;
 
@@ -125,6 +130,21 @@ where
     t
 }
 
+/// A CSR matrix from its arrays: `row_ptr` (nrows + 1 offsets), `col_idx`
+/// (sorted, unique within each row) and `values`. Panics if the arrays do not
+/// describe such a matrix: they are built by code, not read from input.
+pub fn csr_from_parts(
+    nrows: usize,
+    ncols: usize,
+    row_ptr: Vec<usize>,
+    col_idx: Vec<usize>,
+    values: Vec<f64>,
+) -> Csr {
+    assert_eq!(col_idx.len(), values.len(), "one value per column index");
+    let symbolic = SymbolicSparseRowMat::new_checked(nrows, ncols, row_ptr, None, col_idx);
+    SparseRowMat::new(symbolic, values)
+}
+
 /// y = A x for a CSR matrix.
 pub fn csr_mul(a: &Csr, x: &[f64], y: &mut [f64]) {
     let a = a.as_ref();
@@ -201,27 +221,120 @@ impl DofPartition {
     pub fn split(&self, a: &Csr) -> (Csc, Csr) {
         let a = a.as_ref();
         let (ptr, idx, val) = (a.symbolic().row_ptr(), a.symbolic().col_idx(), a.val());
-        let mut ff = Triplets::new(self.free.len(), self.free.len());
-        let mut fc = Triplets::new(self.free.len(), self.fixed.len());
-        for (fr, &r) in self.free.iter().enumerate() {
+        // Rows are filtered in order and the free/fixed numberings increase
+        // with the dof, so the column indices stay sorted: no sort needed.
+        let (mut ff_ptr, mut ff_idx, mut ff_val) = (vec![0], Vec::new(), Vec::new());
+        let (mut fc_ptr, mut fc_idx, mut fc_val) = (vec![0], Vec::new(), Vec::new());
+        for &r in &self.free {
             for k in ptr[r]..ptr[r + 1] {
                 let c = idx[k];
                 match (self.free_index[c], self.fixed_index[c]) {
-                    (Some(fcol), _) => ff.push(fr, fcol, val[k]),
-                    (None, Some(ccol)) => fc.push(fr, ccol, val[k]),
+                    (Some(fcol), _) => {
+                        ff_idx.push(fcol);
+                        ff_val.push(val[k]);
+                    }
+                    (None, Some(ccol)) => {
+                        fc_idx.push(ccol);
+                        fc_val.push(val[k]);
+                    }
                     _ => unreachable!("every dof is free or fixed"),
                 }
             }
+            ff_ptr.push(ff_idx.len());
+            fc_ptr.push(fc_idx.len());
         }
-        (ff.to_csc(), fc.to_csr())
+        let (nf, nc) = (self.free.len(), self.fixed.len());
+        let ff = csr_from_parts(nf, nf, ff_ptr, ff_idx, ff_val)
+            .to_col_major()
+            .expect("memory for the free block");
+        (ff, csr_from_parts(nf, nc, fc_ptr, fc_idx, fc_val))
     }
 }
 
 /// A factorised matrix: Cholesky for symmetric positive definite systems,
-/// LU with partial pivoting otherwise.
+/// LDLᵀ without pivoting for symmetric quasi-definite ones, LU with partial
+/// pivoting otherwise.
 pub enum Factorization {
     Cholesky(Box<Llt<usize, f64>>),
+    Ldlt(Box<Ldlt>),
     Lu(Box<Lu<usize, f64>>),
+}
+
+/// Which factorisation a [`ConstrainedSystem`] uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FactorKind {
+    /// LLᵀ: the free block must be symmetric positive definite.
+    Cholesky,
+    /// LDLᵀ with a fill-reducing (AMD) symmetric permutation and no pivoting.
+    /// Exists for every symmetric quasi-definite matrix [[A, B], [Bᵀ, -C]]
+    /// with A, C positive definite, whatever the permutation (Vanderbei 1995).
+    Ldlt,
+    /// LU with partial pivoting: any non-singular matrix.
+    Lu,
+}
+
+/// Sparse LDLᵀ factors: the symbolic analysis (ordering, elimination tree,
+/// supernodes) and the numerical values of L and D.
+pub struct Ldlt {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+}
+
+impl Ldlt {
+    /// Factorise the symmetric matrix `a` (its lower triangle is read).
+    pub fn new(a: &Csc) -> Result<Self, MeshError> {
+        let symbolic = factorize_symbolic_cholesky(
+            a.symbolic(),
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            Default::default(),
+        )
+        .map_err(|e| MeshError::Solve(format!("LDLᵀ symbolic analysis failed: {e:?}")))?;
+        let mut values = Vec::new();
+        values.try_reserve_exact(symbolic.len_val()).map_err(|_| {
+            MeshError::Solve(format!(
+                "LDLᵀ: out of memory for {} factor entries",
+                symbolic.len_val()
+            ))
+        })?;
+        values.resize(symbolic.len_val(), 0.0);
+        let par = faer::get_global_parallelism();
+        let mut mem = MemBuffer::try_new(
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(par, Default::default()),
+        )
+        .map_err(|_| MeshError::Solve("LDLᵀ: out of memory for the workspace".into()))?;
+        symbolic
+            .factorize_numeric_ldlt(
+                &mut values,
+                a.as_ref(),
+                Side::Lower,
+                LdltRegularization::default(),
+                par,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+            .map_err(|e| MeshError::Solve(format!("LDLᵀ factorisation failed: {e:?}")))?;
+        Ok(Ldlt { symbolic, values })
+    }
+
+    /// Number of stored entries of the factor L (fill-in included).
+    pub fn factor_entries(&self) -> usize {
+        self.values.len()
+    }
+
+    fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
+        let par = faer::get_global_parallelism();
+        let mut mem = MemBuffer::new(
+            self.symbolic
+                .solve_in_place_scratch::<f64>(rhs.ncols(), par),
+        );
+        LdltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+            faer::Conj::No,
+            rhs,
+            par,
+            MemStack::new(&mut mem),
+        );
+    }
 }
 
 impl Factorization {
@@ -231,10 +344,32 @@ impl Factorization {
             .map_err(|e| MeshError::Solve(format!("Cholesky factorisation failed: {e:?}")))
     }
 
+    /// LDLᵀ of a symmetric matrix (see [`FactorKind::Ldlt`]); fails on a
+    /// zero pivot.
+    pub fn ldlt(a: &Csc) -> Result<Self, MeshError> {
+        Ldlt::new(a).map(|f| Factorization::Ldlt(Box::new(f)))
+    }
+
     pub fn lu(a: &Csc) -> Result<Self, MeshError> {
         a.sp_lu()
             .map(|f| Factorization::Lu(Box::new(f)))
             .map_err(|e| MeshError::Solve(format!("LU factorisation failed: {e:?}")))
+    }
+
+    pub fn new(a: &Csc, kind: FactorKind) -> Result<Self, MeshError> {
+        match kind {
+            FactorKind::Cholesky => Self::cholesky(a),
+            FactorKind::Ldlt => Self::ldlt(a),
+            FactorKind::Lu => Self::lu(a),
+        }
+    }
+
+    pub fn kind(&self) -> FactorKind {
+        match self {
+            Factorization::Cholesky(_) => FactorKind::Cholesky,
+            Factorization::Ldlt(_) => FactorKind::Ldlt,
+            Factorization::Lu(_) => FactorKind::Lu,
+        }
     }
 
     /// Overwrite `rhs` with the solution.
@@ -243,6 +378,7 @@ impl Factorization {
         let m = MatMut::from_column_major_slice_mut(rhs, n, 1);
         match self {
             Factorization::Cholesky(f) => f.solve_in_place(m),
+            Factorization::Ldlt(f) => f.solve_in_place(m),
             Factorization::Lu(f) => f.solve_in_place(m),
         }
     }
@@ -259,17 +395,49 @@ pub struct ConstrainedSystem {
 impl ConstrainedSystem {
     /// Factorise the free block of `a` with Cholesky if `symmetric`, else LU.
     pub fn new(a: &Csr, partition: DofPartition, symmetric: bool) -> Result<Self, MeshError> {
-        let (ff, fc) = partition.split(a);
-        let factor = if symmetric {
-            Factorization::cholesky(&ff)?
+        let kind = if symmetric {
+            FactorKind::Cholesky
         } else {
-            Factorization::lu(&ff)?
+            FactorKind::Lu
+        };
+        Self::with_kind(a, partition, kind)
+    }
+
+    /// Factorise the free block of `a` with the given factorisation.
+    pub fn with_kind(
+        a: &Csr,
+        partition: DofPartition,
+        kind: FactorKind,
+    ) -> Result<Self, MeshError> {
+        let (ff, fc) = partition.split(a);
+        Ok(ConstrainedSystem {
+            partition,
+            factor: Factorization::new(&ff, kind)?,
+            free_fixed: fc,
+        })
+    }
+
+    /// Factorise the free block of the symmetric `a` by LDLᵀ and, if that
+    /// meets a zero pivot (the matrix was not quasi-definite after all), by
+    /// LU instead. [`Self::kind`] tells which one was used.
+    pub fn symmetric_indefinite(a: &Csr, partition: DofPartition) -> Result<Self, MeshError> {
+        let (ff, fc) = partition.split(a);
+        let factor = match Factorization::ldlt(&ff) {
+            Ok(f) => f,
+            Err(ldlt) => Factorization::lu(&ff).map_err(|lu| {
+                MeshError::Solve(format!("{ldlt}; the LU fallback failed too: {lu}"))
+            })?,
         };
         Ok(ConstrainedSystem {
             partition,
             factor,
             free_fixed: fc,
         })
+    }
+
+    /// The factorisation in use.
+    pub fn kind(&self) -> FactorKind {
+        self.factor.kind()
     }
 
     /// Solve with the full right-hand side `b` and the prescribed values `g`
@@ -362,5 +530,52 @@ mod tests {
             }
             assert!((s - y[i]).abs() < 1e-12 && (st - yt[i]).abs() < 1e-12);
         }
+    }
+
+    /// [[A, B], [Bᵀ, -C]] from a 1D Laplacian A (Dirichlet ends, SPD), a
+    /// mass-like C and a coupling B: LDLᵀ must reproduce a chosen solution.
+    #[test]
+    fn ldlt_solves_a_quasi_definite_system() {
+        let n = 12;
+        let mut t = Triplets::new(2 * n, 2 * n);
+        for i in 0..n {
+            t.push(i, i, 2.0);
+            t.push(n + i, n + i, -0.5);
+            if i + 1 < n {
+                t.push(i, i + 1, -1.0);
+                t.push(i + 1, i, -1.0);
+                t.push(n + i, n + i + 1, -0.1);
+                t.push(n + i + 1, n + i, -0.1);
+            }
+            // coupling between unknown i and unknown n + (i + 3) % n
+            let j = n + (i + 3) % n;
+            t.push(i, j, 0.7);
+            t.push(j, i, 0.7);
+        }
+        let a = t.to_csr();
+        let x: Vec<f64> = (0..2 * n).map(|i| (0.3 * i as f64).cos() + 0.1).collect();
+        let mut b = vec![0.0; 2 * n];
+        csr_mul(&a, &x, &mut b);
+        let sys =
+            ConstrainedSystem::symmetric_indefinite(&a, DofPartition::new(2 * n, &[])).unwrap();
+        assert_eq!(sys.kind(), FactorKind::Ldlt);
+        let y = sys.solve(&b, &[]);
+        for (u, v) in x.iter().zip(&y) {
+            assert!((u - v).abs() < 1e-12, "{u} vs {v}");
+        }
+    }
+
+    /// [[0, 1], [1, 0]] has no LDLᵀ without pivoting: the LU fallback solves it.
+    #[test]
+    fn ldlt_zero_pivot_falls_back_to_lu() {
+        let mut t = Triplets::new(2, 2);
+        t.push(0, 1, 1.0);
+        t.push(1, 0, 1.0);
+        let a = t.to_csr();
+        assert!(Factorization::ldlt(&DofPartition::new(2, &[]).split(&a).0).is_err());
+        let sys = ConstrainedSystem::symmetric_indefinite(&a, DofPartition::new(2, &[])).unwrap();
+        assert_eq!(sys.kind(), FactorKind::Lu);
+        let y = sys.solve(&[3.0, 5.0], &[]);
+        assert!((y[0] - 5.0).abs() < 1e-14 && (y[1] - 3.0).abs() < 1e-14);
     }
 }

@@ -14,7 +14,7 @@ pub mod solver;
 pub mod standalone;
 
 pub use config::SolidConfig;
-pub use solver::{ExternalLoads, SolidSolver, State};
+pub use solver::{ExternalLoads, SolidSolver, State, StepFactorization};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SolidError {

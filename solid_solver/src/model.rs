@@ -8,8 +8,9 @@
 //!
 //! giving the matrices below; plane strain in 2D (eps_zz = 0).
 
+use rayon::prelude::*;
 use tfsi_mesh::fe::CellValues;
-use tfsi_mesh::sparse::{assemble_parallel_with, Csr, Triplet};
+use tfsi_mesh::sparse::{csr_from_parts, Csr};
 use tfsi_mesh::{CellKind, Expr, Mesh};
 
 use crate::material::Material;
@@ -64,28 +65,119 @@ pub fn mass_degree(kind: CellKind) -> usize {
     2 * kind.degree() + usize::from(!kind.is_simplex())
 }
 
-struct Scratch {
-    values: Vec<(CellKind, CellValues)>,
-    coords: Vec<[f64; 3]>,
-    local: Vec<f64>,
-    dofs: Vec<usize>,
-    tdofs: Vec<usize>,
+/// Node-to-node adjacency (each node with itself and every node it shares a
+/// cell with, sorted): the sparsity pattern shared by all five operators.
+struct NodeGraph {
+    ptr: Vec<usize>,
+    adj: Vec<usize>,
 }
 
-impl Scratch {
+impl NodeGraph {
     fn new(mesh: &Mesh) -> Self {
-        Scratch {
-            values: mesh
-                .cells
-                .iter()
-                .map(|b| (b.kind, CellValues::with_degree(b.kind, mass_degree(b.kind))))
-                .collect(),
-            coords: Vec::new(),
-            local: Vec::new(),
-            dofs: Vec::new(),
-            tdofs: Vec::new(),
+        let n = mesh.n_points();
+        // Node -> incident cells (counting sort), then each node's neighbour
+        // list from its few cells: linear in the mesh size.
+        let mut count = vec![0usize; n + 1];
+        for block in &mesh.cells {
+            for &p in &block.connectivity {
+                count[p + 1] += 1;
+            }
         }
+        for p in 0..n {
+            count[p + 1] += count[p];
+        }
+        let mut fill = count.clone();
+        let mut incident = vec![(0usize, 0usize); count[n]];
+        for (b, block) in mesh.cells.iter().enumerate() {
+            for l in 0..block.len() {
+                for &p in block.nodes(l) {
+                    incident[fill[p]] = (b, l);
+                    fill[p] += 1;
+                }
+            }
+        }
+        let lists: Vec<Vec<usize>> = (0..n)
+            .into_par_iter()
+            .map(|p| {
+                let mut v: Vec<usize> = incident[count[p]..count[p + 1]]
+                    .iter()
+                    .flat_map(|&(b, l)| mesh.cells[b].nodes(l).iter().copied())
+                    .collect();
+                v.push(p);
+                v.sort_unstable();
+                v.dedup();
+                v
+            })
+            .collect();
+        let mut ptr = Vec::with_capacity(n + 1);
+        ptr.push(0);
+        for l in &lists {
+            ptr.push(ptr.last().copied().unwrap_or(0) + l.len());
+        }
+        let mut adj = Vec::with_capacity(ptr[n]);
+        for l in lists {
+            adj.extend(l);
+        }
+        NodeGraph { ptr, adj }
     }
+
+    fn degree(&self, p: usize) -> usize {
+        self.ptr[p + 1] - self.ptr[p]
+    }
+
+    /// Position of `q` in the neighbour list of `p`.
+    fn position(&self, p: usize, q: usize) -> usize {
+        self.adj[self.ptr[p]..self.ptr[p + 1]]
+            .binary_search(&q)
+            .expect("nodes sharing a cell are neighbours")
+    }
+
+    /// CSR pattern of a matrix with `rows_per_node` rows and
+    /// `cols_per_node` columns per node, dof (p, a) at p * per_node + a.
+    fn block_pattern(
+        &self,
+        rows_per_node: usize,
+        cols_per_node: usize,
+    ) -> (Vec<usize>, Vec<usize>) {
+        let n = self.ptr.len() - 1;
+        let mut row_ptr = Vec::with_capacity(n * rows_per_node + 1);
+        let mut col_idx = Vec::with_capacity(self.adj.len() * rows_per_node * cols_per_node);
+        row_ptr.push(0);
+        for p in 0..n {
+            let neighbours = &self.adj[self.ptr[p]..self.ptr[p + 1]];
+            for _ in 0..rows_per_node {
+                for &q in neighbours {
+                    col_idx.extend((0..cols_per_node).map(|b| q * cols_per_node + b));
+                }
+                row_ptr.push(col_idx.len());
+            }
+        }
+        (row_ptr, col_idx)
+    }
+
+    /// Start of row (p, a) in a [`Self::block_pattern`] value array.
+    #[inline]
+    fn row_start(&self, p: usize, a: usize, rows_per_node: usize, cols_per_node: usize) -> usize {
+        (self.ptr[p] * rows_per_node + a * self.degree(p)) * cols_per_node
+    }
+}
+
+fn csr(nrows: usize, ncols: usize, pattern: (Vec<usize>, Vec<usize>), values: Vec<f64>) -> Csr {
+    csr_from_parts(nrows, ncols, pattern.0, pattern.1, values)
+}
+
+/// Per-thread finite-element values, one per cell kind of the mesh.
+struct Scratch {
+    values: Vec<CellValues>,
+    coords: Vec<[f64; 3]>,
+}
+
+/// The local matrices of one cell, stored one after the other: stiffness
+/// (nn dim)^2, mass nn^2 (per component), thermal stress (nn dim) x nn,
+/// heat capacity nn^2, conduction nn^2.
+fn local_size(nn: usize, dim: usize) -> usize {
+    let m = nn * dim;
+    m * m + 3 * nn * nn + m * nn
 }
 
 /// Map a global cell index to (block, local index).
@@ -100,193 +192,159 @@ fn locate(mesh: &Mesh, cell: usize) -> (usize, usize) {
     unreachable!("cell index below n_cells")
 }
 
+/// All five local matrices of one cell in one pass over its quadrature points.
+/// The symmetric ones are computed on one triangle and mirrored, so the
+/// assembled operators are symmetric to the last bit.
+fn local_matrices(cv: &CellValues, dim: usize, k: &Coefficients, out: &mut [f64]) {
+    let nn = cv.n_nodes;
+    let m = nn * dim;
+    out.iter_mut().for_each(|v| *v = 0.0);
+    let (stiff, rest) = out.split_at_mut(m * m);
+    let (mass, rest) = rest.split_at_mut(nn * nn);
+    let (coupling, rest) = rest.split_at_mut(m * nn);
+    let (cap, cond) = rest.split_at_mut(nn * nn);
+    for q in 0..cv.n_points() {
+        let w = cv.jxw[q];
+        for i in 0..nn {
+            let gi = cv.dn(q, i);
+            let ni = cv.n(q, i);
+            for j in i..nn {
+                let gj = cv.dn(q, j);
+                let nij = w * ni * cv.n(q, j);
+                let dot: f64 = (0..dim).map(|d| gi[d] * gj[d]).sum();
+                mass[i * nn + j] += k.inertial_density * nij;
+                cap[i * nn + j] += k.heat_capacity * nij;
+                cond[i * nn + j] += k.conductivity * w * dot;
+                for a in 0..dim {
+                    for bb in 0..dim {
+                        // eps(N_i e_a) : C : eps(N_j e_b)
+                        let mut v = k.lambda * gi[a] * gj[bb] + k.mu * gi[bb] * gj[a];
+                        if a == bb {
+                            v += k.mu * dot;
+                        }
+                        stiff[(i * dim + a) * m + j * dim + bb] += w * v;
+                    }
+                }
+            }
+            for j in 0..nn {
+                let wn = w * k.beta * cv.n(q, j);
+                for a in 0..dim {
+                    coupling[(i * dim + a) * nn + j] += wn * gi[a];
+                }
+            }
+        }
+    }
+    for i in 0..nn {
+        for j in 0..i {
+            mass[i * nn + j] = mass[j * nn + i];
+            cap[i * nn + j] = cap[j * nn + i];
+            cond[i * nn + j] = cond[j * nn + i];
+        }
+    }
+    // Stiffness: node blocks (i, j >= i) were computed in full; the lower
+    // triangle is their mirror (also inside the diagonal blocks).
+    for r in 0..m {
+        for c in 0..r {
+            stiff[r * m + c] = stiff[c * m + r];
+        }
+    }
+}
+
+/// Cells per batch: local matrices of one batch are computed in parallel,
+/// then added into the operators (memory stays bounded on big meshes).
+const BATCH: usize = 4096;
+
 impl Operators {
+    /// One pass over the cells computing all five local matrices, added into
+    /// value arrays laid out on the node graph's pattern (no triplets, no
+    /// sort); the local work runs on the rayon pool.
     pub fn assemble(mesh: &Mesh, k: &Coefficients) -> Self {
         let dim = mesh.dim;
         let n = mesh.n_points();
         let nc = mesh.n_cells();
         let nd = dim * n;
-        let cell = |s: &mut Scratch, c: usize| -> usize {
-            let (b, l) = locate(mesh, c);
-            let nodes = mesh.cells[b].nodes(l);
-            mesh.gather(nodes, &mut s.coords);
-            let cv = &mut s.values[b].1;
-            // Meshes are validated on load; a degenerate cell here is a bug.
-            cv.reinit(&s.coords, dim)
-                .expect("mesh validated before assembly");
-            s.dofs.clear();
-            s.tdofs.clear();
-            for &p in nodes {
-                for a in 0..dim {
-                    s.dofs.push(p * dim + a);
-                }
-                s.tdofs.push(p);
-            }
-            b
-        };
-
-        let mass = assemble_parallel_with(
-            nc,
-            nd,
-            nd,
-            || Scratch::new(mesh),
-            |s, c, out| {
-                let b = cell(s, c);
-                let cv = &s.values[b].1;
-                let nn = cv.n_nodes;
-                for q in 0..cv.n_points() {
-                    let w = cv.jxw[q] * k.inertial_density;
-                    for i in 0..nn {
-                        for j in 0..nn {
-                            let m = w * cv.n(q, i) * cv.n(q, j);
-                            for a in 0..dim {
-                                out.push(faer_triplet(s.dofs[i * dim + a], s.dofs[j * dim + a], m));
-                            }
-                        }
-                    }
-                }
-            },
-        )
-        .to_csr();
-
-        let stiffness = assemble_parallel_with(
-            nc,
-            nd,
-            nd,
-            || Scratch::new(mesh),
-            |s, c, out| {
-                let b = cell(s, c);
-                let cv = &s.values[b].1;
-                let nn = cv.n_nodes;
+        let graph = NodeGraph::new(mesh);
+        let nnz = graph.adj.len();
+        let mut mass = vec![0.0; nnz * dim * dim];
+        let mut stiff = vec![0.0; nnz * dim * dim];
+        let mut coupling = vec![0.0; nnz * dim];
+        let mut cap = vec![0.0; nnz];
+        let mut cond = vec![0.0; nnz];
+        let stride = mesh
+            .cells
+            .iter()
+            .map(|b| local_size(b.kind.n_nodes(), dim))
+            .max()
+            .unwrap_or(0);
+        let mut buf = vec![0.0; stride * BATCH.min(nc.max(1))];
+        let mut positions = Vec::new();
+        for first in (0..nc).step_by(BATCH) {
+            let count = BATCH.min(nc - first);
+            buf[..count * stride]
+                .par_chunks_mut(stride)
+                .enumerate()
+                .for_each_init(
+                    || Scratch {
+                        values: mesh
+                            .cells
+                            .iter()
+                            .map(|b| CellValues::with_degree(b.kind, mass_degree(b.kind)))
+                            .collect(),
+                        coords: Vec::new(),
+                    },
+                    |s, (i, out)| {
+                        let (b, l) = locate(mesh, first + i);
+                        let nodes = mesh.cells[b].nodes(l);
+                        mesh.gather(nodes, &mut s.coords);
+                        let cv = &mut s.values[b];
+                        // Meshes are validated on load; a degenerate cell here is a bug.
+                        cv.reinit(&s.coords, dim)
+                            .expect("mesh validated before assembly");
+                        local_matrices(cv, dim, k, out);
+                    },
+                );
+            for i in 0..count {
+                let (b, l) = locate(mesh, first + i);
+                let nodes = mesh.cells[b].nodes(l);
+                let nn = nodes.len();
                 let m = nn * dim;
-                s.local.clear();
-                s.local.resize(m * m, 0.0);
-                for q in 0..cv.n_points() {
-                    let w = cv.jxw[q];
-                    for i in 0..nn {
-                        let gi = cv.dn(q, i);
-                        for j in 0..nn {
-                            let gj = cv.dn(q, j);
-                            let dot: f64 = (0..dim).map(|d| gi[d] * gj[d]).sum();
-                            for a in 0..dim {
-                                for bb in 0..dim {
-                                    // eps(N_i e_a) : C : eps(N_j e_b)
-                                    let mut v = k.lambda * gi[a] * gj[bb] + k.mu * gi[bb] * gj[a];
-                                    if a == bb {
-                                        v += k.mu * dot;
-                                    }
-                                    s.local[(i * dim + a) * m + j * dim + bb] += w * v;
-                                }
+                let local = &buf[i * stride..];
+                let (ls, rest) = local.split_at(m * m);
+                let (lm, rest) = rest.split_at(nn * nn);
+                let (lg, rest) = rest.split_at(m * nn);
+                let (lc, lk) = rest.split_at(nn * nn);
+                positions.clear();
+                for &p in nodes {
+                    positions.extend(nodes.iter().map(|&q| graph.position(p, q)));
+                }
+                for (i, &p) in nodes.iter().enumerate() {
+                    let scalar = graph.ptr[p];
+                    for (j, &pos) in positions[i * nn..(i + 1) * nn].iter().enumerate() {
+                        cap[scalar + pos] += lc[i * nn + j];
+                        cond[scalar + pos] += lk[i * nn + j];
+                    }
+                    for a in 0..dim {
+                        let vec_row = graph.row_start(p, a, dim, dim);
+                        let g_row = graph.row_start(p, a, dim, 1);
+                        let r = i * dim + a;
+                        for (j, &pos) in positions[i * nn..(i + 1) * nn].iter().enumerate() {
+                            mass[vec_row + pos * dim + a] += lm[i * nn + j];
+                            for bb in 0..dim {
+                                stiff[vec_row + pos * dim + bb] += ls[r * m + j * dim + bb];
                             }
+                            coupling[g_row + pos] += lg[r * nn + j];
                         }
                     }
                 }
-                push_block(out, &s.dofs, &s.dofs, &s.local);
-            },
-        )
-        .to_csr();
-
-        let thermal_stress = assemble_parallel_with(
-            nc,
-            nd,
-            n,
-            || Scratch::new(mesh),
-            |s, c, out| {
-                let b = cell(s, c);
-                let cv = &s.values[b].1;
-                let nn = cv.n_nodes;
-                s.local.clear();
-                s.local.resize(nn * dim * nn, 0.0);
-                for q in 0..cv.n_points() {
-                    let w = cv.jxw[q] * k.beta;
-                    for i in 0..nn {
-                        let gi = cv.dn(q, i);
-                        for j in 0..nn {
-                            let nj = cv.n(q, j);
-                            for a in 0..dim {
-                                s.local[(i * dim + a) * nn + j] += w * nj * gi[a];
-                            }
-                        }
-                    }
-                }
-                push_block(out, &s.dofs, &s.tdofs, &s.local);
-            },
-        )
-        .to_csr();
-
-        let (heat_capacity, conduction) = {
-            let cap = assemble_parallel_with(
-                nc,
-                n,
-                n,
-                || Scratch::new(mesh),
-                |s, c, out| {
-                    let b = cell(s, c);
-                    let cv = &s.values[b].1;
-                    let nn = cv.n_nodes;
-                    for q in 0..cv.n_points() {
-                        let w = cv.jxw[q] * k.heat_capacity;
-                        for i in 0..nn {
-                            for j in 0..nn {
-                                out.push(faer_triplet(
-                                    s.tdofs[i],
-                                    s.tdofs[j],
-                                    w * cv.n(q, i) * cv.n(q, j),
-                                ));
-                            }
-                        }
-                    }
-                },
-            );
-            let cond = assemble_parallel_with(
-                nc,
-                n,
-                n,
-                || Scratch::new(mesh),
-                |s, c, out| {
-                    let b = cell(s, c);
-                    let cv = &s.values[b].1;
-                    let nn = cv.n_nodes;
-                    for q in 0..cv.n_points() {
-                        let w = cv.jxw[q] * k.conductivity;
-                        for i in 0..nn {
-                            let gi = cv.dn(q, i);
-                            for j in 0..nn {
-                                let gj = cv.dn(q, j);
-                                let dot: f64 = (0..dim).map(|d| gi[d] * gj[d]).sum();
-                                out.push(faer_triplet(s.tdofs[i], s.tdofs[j], w * dot));
-                            }
-                        }
-                    }
-                },
-            );
-            (cap.to_csr(), cond.to_csr())
-        };
-
-        Operators {
-            mass,
-            stiffness,
-            thermal_stress,
-            heat_capacity,
-            conduction,
+            }
         }
-    }
-}
-
-fn faer_triplet(r: usize, c: usize, v: f64) -> Triplet<usize, usize, f64> {
-    Triplet::new(r, c, v)
-}
-
-fn push_block(
-    out: &mut Vec<Triplet<usize, usize, f64>>,
-    rows: &[usize],
-    cols: &[usize],
-    local: &[f64],
-) {
-    let nc = cols.len();
-    for (a, &r) in rows.iter().enumerate() {
-        for (b, &c) in cols.iter().enumerate() {
-            out.push(faer_triplet(r, c, local[a * nc + b]));
+        let vec_pattern = graph.block_pattern(dim, dim);
+        Operators {
+            mass: csr(nd, nd, vec_pattern.clone(), mass),
+            stiffness: csr(nd, nd, vec_pattern, stiff),
+            thermal_stress: csr(nd, n, graph.block_pattern(dim, 1), coupling),
+            heat_capacity: csr(n, n, graph.block_pattern(1, 1), cap),
+            conduction: csr(n, n, graph.block_pattern(1, 1), cond),
         }
     }
 }

@@ -12,12 +12,15 @@
 //! with c_m = 1/(beta dt^2) and the Newmark velocity
 //! v_{n+1} = c_v (d - d_n) + w_n, c_v = gamma/(beta dt),
 //! w_n = (1 - gamma/beta) v_n + dt (1 - gamma/(2 beta)) a_n.
-//! The matrix is not symmetric, so it is factorised by sparse LU; the heat
-//! rows are scaled to the size of the momentum rows first so that pivoting
-//! sees comparable magnitudes. The matrix depends only on dt: repeating a
-//! step with new loads costs two triangular solves.
+//! As written the matrix is not symmetric; multiplying the heat rows by
+//! -1/(T0 c_v) makes it symmetric quasi-definite, which is factorised by
+//! sparse LDLᵀ with a fill-reducing ordering (see [`SolidSolver::step_matrix`]).
+//! The matrix depends only on dt: repeating a step with new loads costs two
+//! triangular solves.
 
-use tfsi_mesh::sparse::{csr_mul, csr_mul_transpose, ConstrainedSystem, DofPartition, Triplets};
+use tfsi_mesh::sparse::{
+    csr_from_parts, csr_mul, csr_mul_transpose, ConstrainedSystem, Csr, DofPartition, FactorKind,
+};
 use tfsi_mesh::{CellKind, Expr, Mesh};
 
 use crate::config::{Analysis, SolidConfig};
@@ -48,6 +51,18 @@ pub struct State {
     pub temperature: Vec<f64>,
 }
 
+/// How the step matrix is factorised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepFactorization {
+    /// The default: heat rows scaled to make the matrix symmetric
+    /// quasi-definite, LDLᵀ with AMD ordering (LU if LDLᵀ meets a zero
+    /// pivot); steady: Cholesky of diag(K, K_T) and block back-substitution.
+    SymmetricLdlt,
+    /// The non-symmetric matrix with balanced heat rows, sparse LU: the
+    /// reference the symmetric path is tested against.
+    Lu,
+}
+
 /// Resolved boundary data: facets and the expressions on them.
 struct BoundaryLoad {
     facets: Vec<(CellKind, Vec<usize>)>,
@@ -68,6 +83,7 @@ pub struct SolidSolver {
     system: Option<(f64, ConstrainedSystem)>,
     /// How many times the step matrix was factorised (reuse is the point).
     factorizations: usize,
+    step_factorization: StepFactorization,
     heat_row_scale: f64,
     committed: State,
     trial: Option<State>,
@@ -164,6 +180,7 @@ impl SolidSolver {
             heat_fluxes,
             system: None,
             factorizations: 0,
+            step_factorization: StepFactorization::SymmetricLdlt,
             heat_row_scale: 1.0,
             committed,
             trial: None,
@@ -330,7 +347,16 @@ impl SolidSolver {
             .map(|(node, e)| e.eval(self.mesh.points[*node], t))
             .collect();
         let (_, system) = self.system.as_ref().expect("ensured above");
-        let x = system.solve(&rhs, &g);
+        let mut x = system.solve(&rhs, &g);
+        if analysis == Analysis::Steady
+            && self.step_factorization == StepFactorization::SymmetricLdlt
+        {
+            // Block back-substitution of [[K, G], [0, K_T]]: x holds the exact
+            // T already; move G T to the momentum side and solve for d.
+            csr_mul(&ops.thermal_stress, &x[nd..], &mut tmp_d);
+            add(&mut rhs[..nd], &tmp_d, -1.0);
+            x = system.solve(&rhs, &g);
+        }
         if let Some(bad) = x.iter().position(|v| !v.is_finite()) {
             let field = if bad < nd {
                 "displacement"
@@ -382,13 +408,152 @@ impl SolidSolver {
                 return Ok(());
             }
         }
+        let (a, heat_row_scale) = self.step_matrix(dt);
+        self.heat_row_scale = heat_row_scale;
+        let steady = self.config.time.analysis == Analysis::Steady;
+        let partition = self.partition.clone();
+        let system = match (steady, self.step_factorization) {
+            (true, StepFactorization::SymmetricLdlt) => {
+                ConstrainedSystem::with_kind(&a, partition, FactorKind::Cholesky).map_err(|e| {
+                    SolidError::Solve(format!(
+                        "{e}: the steady elastic or conduction block is singular; check that \
+                         the Dirichlet conditions remove rigid-body motions and fix the \
+                         temperature somewhere"
+                    ))
+                })
+            }
+            (false, StepFactorization::SymmetricLdlt) => {
+                ConstrainedSystem::symmetric_indefinite(&a, partition)
+                    .map_err(|e| SolidError::Solve(e.to_string()))
+            }
+            (_, StepFactorization::Lu) => {
+                ConstrainedSystem::with_kind(&a, partition, FactorKind::Lu)
+                    .map_err(|e| SolidError::Solve(e.to_string()))
+            }
+        }?;
+        self.system = Some((dt, system));
+        self.factorizations += 1;
+        Ok(())
+    }
+
+    /// The step matrix for `dt` on all dofs (before Dirichlet elimination)
+    /// and the factor the heat rows were multiplied by.
+    ///
+    /// Transient and quasi-static, [`StepFactorization::SymmetricLdlt`]: the
+    /// heat rows are multiplied by -1/(T0 c_v), which turns -T0 c_v Gᵀ into
+    /// Gᵀ and the heat block into -(c_t M_T + K_T)/(T0 c_v):
+    ///
+    /// ```text
+    /// [ c_m M + K             G                 ]
+    /// [ Gᵀ        -(c_t M_T + K_T) / (T0 c_v)   ]
+    /// ```
+    ///
+    /// symmetric quasi-definite (positive definite momentum block, negative
+    /// definite heat block), so LDLᵀ exists for any symmetric ordering.
+    /// Steady (c_v = 0): the heat rows do not see d, the system is block
+    /// upper triangular; the matrix returned is its block diagonal
+    /// diag(K, K_T), and `solve_step` applies G by block back-substitution
+    /// (T first, then d), which is the exact solution of the monolithic system.
+    /// [`StepFactorization::Lu`]: the heat rows are scaled to the size of the
+    /// momentum rows and the non-symmetric matrix is returned as it is.
+    pub fn step_matrix(&self, dt: f64) -> (Csr, f64) {
         let dim = self.mesh.dim;
         let n = self.mesh.n_points();
         let nd = dim * n;
         let time = &self.config.time;
         let t0 = self.coefficients.reference_temperature;
         let ops = &self.operators;
-        let (c_m, c_v, c_t) = match time.analysis {
+        let (c_m, c_v, c_t) = self.step_coefficients(dt);
+        let steady = time.analysis == Analysis::Steady;
+        let symmetric = self.step_factorization == StepFactorization::SymmetricLdlt;
+        let heat_row_scale = if symmetric {
+            if steady {
+                1.0
+            } else {
+                -1.0 / (t0 * c_v)
+            }
+        } else {
+            // Balance the heat rows against the momentum rows for pivoting.
+            let momentum = diag_max(&ops.stiffness, 1.0).max(diag_max(&ops.mass, c_m));
+            let heat = diag_max(&ops.conduction, 1.0).max(diag_max(&ops.heat_capacity, c_t));
+            if heat > 0.0 {
+                momentum / heat
+            } else {
+                1.0
+            }
+        };
+        let s = heat_row_scale;
+        // Coefficient of Gᵀ in the (scaled) heat rows; exactly 1 when symmetric.
+        let coupling_t = if symmetric {
+            if steady {
+                0.0
+            } else {
+                1.0
+            }
+        } else {
+            -t0 * c_v * s
+        };
+        let coupling = if symmetric && steady { 0.0 } else { 1.0 };
+        let gt = ops
+            .thermal_stress
+            .to_col_major()
+            .expect("memory for the transposed thermal-stress matrix");
+        let (mass, stiff) = (ops.mass.as_ref(), ops.stiffness.as_ref());
+        let (cap, cond) = (ops.heat_capacity.as_ref(), ops.conduction.as_ref());
+        let g = ops.thermal_stress.as_ref();
+        let gt = gt.as_ref();
+        let mut row_ptr = Vec::with_capacity(nd + n + 1);
+        let nnz = stiff.val().len() + 2 * g.val().len() + cond.val().len();
+        let mut col_idx = Vec::with_capacity(nnz);
+        let mut values = Vec::with_capacity(nnz);
+        row_ptr.push(0);
+        // Rows of one operator: (column offset, scale, matrix); the assembled
+        // operators of a pair share one pattern, so they are added entrywise.
+        let pairs_share_pattern = mass.symbolic().row_ptr() == stiff.symbolic().row_ptr()
+            && mass.symbolic().col_idx() == stiff.symbolic().col_idx()
+            && cap.symbolic().row_ptr() == cond.symbolic().row_ptr()
+            && cap.symbolic().col_idx() == cond.symbolic().col_idx();
+        assert!(
+            pairs_share_pattern,
+            "operators are assembled on one node-graph pattern"
+        );
+        for r in 0..nd {
+            let (sp, si) = (stiff.symbolic().row_ptr(), stiff.symbolic().col_idx());
+            for k in sp[r]..sp[r + 1] {
+                col_idx.push(si[k]);
+                values.push(c_m * mass.val()[k] + stiff.val()[k]);
+            }
+            let (gp, gi) = (g.symbolic().row_ptr(), g.symbolic().col_idx());
+            for k in gp[r]..gp[r + 1] {
+                col_idx.push(nd + gi[k]);
+                values.push(coupling * g.val()[k]);
+            }
+            row_ptr.push(col_idx.len());
+        }
+        for r in 0..n {
+            // Row r of Gᵀ is column r of G.
+            let (tp, ti) = (gt.symbolic().col_ptr(), gt.symbolic().row_idx());
+            for k in tp[r]..tp[r + 1] {
+                col_idx.push(ti[k]);
+                values.push(coupling_t * gt.val()[k]);
+            }
+            let (cp, ci) = (cond.symbolic().row_ptr(), cond.symbolic().col_idx());
+            for k in cp[r]..cp[r + 1] {
+                col_idx.push(nd + ci[k]);
+                values.push(s * (c_t * cap.val()[k] + cond.val()[k]));
+            }
+            row_ptr.push(col_idx.len());
+        }
+        (
+            csr_from_parts(nd + n, nd + n, row_ptr, col_idx, values),
+            heat_row_scale,
+        )
+    }
+
+    /// (c_m, c_v, c_t): the factors of M, of d in the velocity, and of M_T.
+    fn step_coefficients(&self, dt: f64) -> (f64, f64, f64) {
+        let time = &self.config.time;
+        match time.analysis {
             Analysis::Transient => (
                 1.0 / (time.newmark_beta * dt * dt),
                 time.newmark_gamma / (time.newmark_beta * dt),
@@ -396,38 +561,20 @@ impl SolidSolver {
             ),
             Analysis::QuasiStatic => (0.0, 1.0 / dt, 1.0 / dt),
             Analysis::Steady => (0.0, 0.0, 0.0),
-        };
-        // Balance the heat rows against the momentum rows (see module docs).
-        let diag_max = |a: &tfsi_mesh::sparse::Csr, s: f64| {
-            let a = a.as_ref();
-            let (ptr, idx, val) = (a.symbolic().row_ptr(), a.symbolic().col_idx(), a.val());
-            let mut m: f64 = 0.0;
-            for r in 0..a.nrows() {
-                for k in ptr[r]..ptr[r + 1] {
-                    if idx[k] == r {
-                        m = m.max((s * val[k]).abs());
-                    }
-                }
-            }
-            m
-        };
-        let momentum = diag_max(&ops.stiffness, 1.0).max(diag_max(&ops.mass, c_m));
-        let heat = diag_max(&ops.conduction, 1.0).max(diag_max(&ops.heat_capacity, c_t));
-        self.heat_row_scale = if heat > 0.0 { momentum / heat } else { 1.0 };
-        let s = self.heat_row_scale;
+        }
+    }
 
-        let mut a = Triplets::new(nd + n, nd + n);
-        a.add_matrix(&ops.mass, 0, 0, c_m, false);
-        a.add_matrix(&ops.stiffness, 0, 0, 1.0, false);
-        a.add_matrix(&ops.thermal_stress, 0, nd, 1.0, false);
-        a.add_matrix(&ops.thermal_stress, nd, 0, -t0 * c_v * s, true);
-        a.add_matrix(&ops.heat_capacity, nd, nd, c_t * s, false);
-        a.add_matrix(&ops.conduction, nd, nd, s, false);
-        let system = ConstrainedSystem::new(&a.to_csr(), self.partition.clone(), false)
-            .map_err(|e| SolidError::Solve(e.to_string()))?;
-        self.system = Some((dt, system));
-        self.factorizations += 1;
-        Ok(())
+    /// Choose how the step matrix is factorised (the next step refactorises).
+    pub fn set_step_factorization(&mut self, kind: StepFactorization) {
+        if kind != self.step_factorization {
+            self.step_factorization = kind;
+            self.system = None;
+        }
+    }
+
+    /// The factorisation of the current step matrix, if one was built.
+    pub fn factor_kind(&self) -> Option<FactorKind> {
+        self.system.as_ref().map(|(_, s)| s.kind())
     }
 
     /// M a0 = F(0) - K d0 - G (T0 - T_ref) on the free displacement dofs.
@@ -487,7 +634,22 @@ impl SolidSolver {
     }
 }
 
-fn quadratic_form(a: &tfsi_mesh::sparse::Csr, x: &[f64]) -> f64 {
+/// max_r |s A_rr|.
+fn diag_max(a: &Csr, s: f64) -> f64 {
+    let a = a.as_ref();
+    let (ptr, idx, val) = (a.symbolic().row_ptr(), a.symbolic().col_idx(), a.val());
+    let mut m: f64 = 0.0;
+    for r in 0..a.nrows() {
+        for k in ptr[r]..ptr[r + 1] {
+            if idx[k] == r {
+                m = m.max((s * val[k]).abs());
+            }
+        }
+    }
+    m
+}
+
+fn quadratic_form(a: &Csr, x: &[f64]) -> f64 {
     let mut y = vec![0.0; x.len()];
     csr_mul(a, x, &mut y);
     x.iter().zip(&y).map(|(a, b)| a * b).sum()
