@@ -151,7 +151,8 @@ impl ChildProcess {
             if Instant::now() >= deadline {
                 return None;
             }
-            std::thread::sleep(Duration::from_millis(50));
+            // Short: a run waits here for every participant at its end.
+            std::thread::sleep(Duration::from_millis(5));
         }
     }
 
