@@ -111,6 +111,10 @@ def main(out, *pairs):
             if len(vals) == 3:
                 p, err = richardson(*vals)
                 row += [p, err]
+            elif len(vals) == 2:
+                # Two levels: |medium - coarse| bounds the medium's error
+                # for any order p >= 1 (it is (2^p - 1) times the estimate).
+                row += [float("nan"), abs(vals[1] - vals[0])]
             else:
                 row += [float("nan"), float("nan")]
             rows.append(row)
@@ -118,7 +122,7 @@ def main(out, *pairs):
     for t in TIMES:
         rows.append([t, "conduction-only mean (erfc layers)", exact_mean[t], "", "", "", ""])
     header = ["t [s]", "quantity"] + [f"{r} [K]" for r in ("coarse", "medium", "fine")] + [
-        "observed order", "error estimate (finest) [K]"]
+        "observed order", "error estimate of the finest [K] (Richardson; |medium - coarse| with two levels)"]
     T.write_table(f"{out}/profile_x2", header, rows)
 
     # Snapshots (finest run).
