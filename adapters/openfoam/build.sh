@@ -9,6 +9,8 @@
 # when everything is up to date.
 #
 # Usage: adapters/openfoam/build.sh          prints the library path last
+#        adapters/openfoam/build.sh --if-stale  only when the library is missing
+#            or older than its sources (what run_participant.sh checks)
 # Env:   TFSI_CACHE        cache root (default ~/.cache/tfsi)
 #        CARGO_TARGET_DIR  where cargo builds the bridge (default <repo>/target)
 #        TFSI_BRIDGE_PROFILE  cargo profile of the bridge (default release)
@@ -22,6 +24,17 @@ obj_dir="$cache/obj"
 lib="$lib_dir/libtfsiFoam.so"
 say() { echo "openfoam build: $*" >&2; }
 die() { echo "openfoam build: error: $*" >&2; exit 1; }
+
+if [ "${1:-}" = "--if-stale" ]; then
+    if [ -f "$lib" ] && [ -z "$(find "$here/src" "$here/bridge/src" "$here/bridge/Cargo.toml" \
+            "$repo/adapters/protocol/src" "$here/build.sh" -newer "$lib" -print -quit 2>/dev/null)" ]; then
+        say "$lib is up to date"
+        echo "$lib"
+        exit 0
+    fi
+    shift
+fi
+[ $# -eq 0 ] || die "usage: build.sh [--if-stale] (got '$*')"
 
 # 1. OpenFOAM itself.
 if ! command -v buoyantBoussinesqPimpleFoam >/dev/null 2>&1; then
@@ -131,4 +144,8 @@ if [ "$relink" = 1 ]; then
         || die "linking $lib failed (output above)"
     mv "$lib.tmp" "$lib"
 fi
+# Up to date now, also when only this script or a source without effect on
+# the objects changed: the staleness rule above (and run_participant.sh's)
+# compares against the library's time.
+touch "$lib"
 echo "$lib"

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::Command;
 
 use crate::launch::find_executable;
-use crate::run::prepare;
+use crate::run::{prepare, OpenFoamLaunch};
 
 pub fn check(config: &Path) -> Result<String, String> {
     let scratch = std::env::temp_dir().join(format!("tfsi-check-{}", std::process::id()));
@@ -20,10 +20,12 @@ pub fn check(config: &Path) -> Result<String, String> {
             prepared.config.run.dt,
             prepared.config.fluid_backend()
         )];
-        for (section, program, file) in [
-            ("[solid]", "tfsi-solid", &prepared.solid_config),
-            ("[fluid]", "tfsi-fluid", &prepared.fluid_config),
-        ] {
+        let mut participants = vec![("[solid]", "tfsi-solid", &prepared.solid_config)];
+        match &prepared.openfoam {
+            None => participants.push(("[fluid]", "tfsi-fluid", &prepared.fluid_config)),
+            Some(foam) => report.push(check_openfoam(foam, &prepared.fluid_config)?),
+        }
+        for (section, program, file) in participants {
             let exe = find_executable(program).map_err(|e| e.to_string())?;
             let out = Command::new(&exe)
                 .arg("check")
@@ -45,4 +47,55 @@ pub fn check(config: &Path) -> Result<String, String> {
     })();
     let _ = std::fs::remove_dir_all(&scratch);
     result
+}
+
+/// An OpenFOAM fluid: the template was prepared (placeholders all set) by
+/// `prepare`; here OpenFOAM must be installed and the template's mesh must
+/// build. The adapter library is reported, not built (`up` builds it).
+fn check_openfoam(foam: &OpenFoamLaunch, case: &Path) -> Result<String, String> {
+    if !crate::openfoam::solver_installed() {
+        return Err(format!(
+            "[fluid]: backend = \"openfoam\" but OpenFOAM is not installed (no buoyantBoussinesqPimpleFoam on PATH); apt-get install openfoam, or run {} as root",
+            foam.adapter.join("build.sh").display()
+        ));
+    }
+    let out = Command::new("blockMesh")
+        .arg("-case")
+        .arg(case)
+        .env(
+            "WM_PROJECT_DIR",
+            std::env::var_os("WM_PROJECT_DIR").unwrap_or_else(|| "/usr/share/openfoam".into()),
+        )
+        .output()
+        .map_err(|e| format!("[fluid]: cannot run blockMesh: {e}"))?;
+    let text =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() {
+        let tail: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+        return Err(format!(
+            "[fluid]: blockMesh failed on the OpenFOAM template {}:\n{}",
+            foam.fluid.template_dir.display(),
+            tail[tail.len().saturating_sub(12)..].join("\n")
+        ));
+    }
+    let cells = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("nCells:"))
+        .map(|n| n.trim().to_string())
+        .unwrap_or_else(|| "?".into());
+    let lib = crate::openfoam::library_path();
+    let lib_state = if lib.is_file() {
+        format!("adapter library {}", lib.display())
+    } else {
+        format!(
+            "adapter library {} not built yet (`up` builds it with adapters/openfoam/build.sh, minutes the first time)",
+            lib.display()
+        )
+    };
+    Ok(format!(
+        "[fluid] ok: OpenFOAM template {} ({cells} cells, {} process{}), {lib_state}",
+        foam.fluid.template_dir.display(),
+        foam.fluid.processes,
+        if foam.fluid.processes == 1 { "" } else { "es" }
+    ))
 }

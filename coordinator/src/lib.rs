@@ -14,6 +14,7 @@ pub mod check;
 pub mod config;
 pub mod coupling;
 pub mod launch;
+pub mod openfoam;
 pub mod record;
 pub mod redrive;
 pub mod run;

@@ -8,6 +8,7 @@
 //! DIR/tfsi.toml         the config as given
 //! DIR/solid.toml        [solid] with the run's time, output and overlap data
 //! DIR/fluid.toml        [fluid] in the built-in fluid's format
+//! DIR/fluid_case/       or: the prepared OpenFOAM case (backend = "openfoam")
 //! DIR/run.mcap          the full record
 //! DIR/steps.csv         one row per accepted step
 //! DIR/solid.pvd, DIR/solid/, DIR/fluid.pvd, DIR/fluid/
@@ -28,6 +29,7 @@ use crate::coupling::{
     Coupling, CouplingError, CouplingSettings, Progress, RemotePeer, RunSummary, SolidState,
 };
 use crate::launch::{find_executable, ChildProcess, LaunchError};
+use crate::openfoam::FoamFluid;
 use crate::record::{Recorder, StepsCsv};
 use crate::transfer::{FluidDomain, FluidSpace, ForwardMode, Transfer, TransferOptions};
 
@@ -45,6 +47,8 @@ pub enum UpError {
     Coupling(#[from] CouplingError),
     #[error("record: {0}")]
     Record(#[from] crate::record::RecordError),
+    #[error(transparent)]
+    OpenFoam(#[from] crate::openfoam::OpenFoamError),
 }
 
 /// Options of `coordinator up`.
@@ -62,7 +66,18 @@ pub struct Prepared {
     pub config: CaseConfig,
     pub dir: PathBuf,
     pub solid_config: PathBuf,
+    /// The built-in fluid's config file, or the prepared OpenFOAM case folder.
     pub fluid_config: PathBuf,
+    /// Set for `backend = "openfoam"`.
+    pub openfoam: Option<OpenFoamLaunch>,
+}
+
+/// How the OpenFOAM fluid is started.
+#[derive(Debug, Clone)]
+pub struct OpenFoamLaunch {
+    /// adapters/openfoam (scripts).
+    pub adapter: PathBuf,
+    pub fluid: FoamFluid,
 }
 
 fn io_err(path: &Path, e: impl std::fmt::Display) -> UpError {
@@ -146,7 +161,8 @@ pub fn prepare(config_path: &Path, output: Option<&Path>) -> Result<Prepared, Up
     write_toml(&solid_config, &solid)?;
 
     // Fluid (built-in): [run] + [mesh] + [fluid] in the fluid's own format.
-    let fluid_config = dir.join("fluid.toml");
+    let mut fluid_config = dir.join("fluid.toml");
+    let mut openfoam = None;
     if config.fluid_backend() == "builtin" {
         let mut fluid = config.fluid.clone();
         fluid.remove("backend");
@@ -177,16 +193,26 @@ pub fn prepare(config_path: &Path, output: Option<&Path>) -> Result<Prepared, Up
         doc.insert("fluid".into(), fluid.into());
         write_toml(&fluid_config, &doc)?;
     } else {
-        return Err(UpError::Case(format!(
-            "fluid backend `{}` is not available in this build yet; use backend = \"builtin\"",
-            config.fluid_backend()
-        )));
+        // OpenFOAM: the template prepared into DIR/fluid_case with the run's
+        // dt, eps and material.
+        let adapter = crate::openfoam::adapter_dir()?;
+        let fluid = FoamFluid::from_config(&config.fluid, &case_dir, &adapter)?;
+        fluid_config = dir.join("fluid_case");
+        fluid.prepare_case(
+            &adapter,
+            &fluid_config,
+            &config.run,
+            config.coupling.penalty_relaxation_time,
+            &dir.join("logs").join("fluid-prepare.log"),
+        )?;
+        openfoam = Some(OpenFoamLaunch { adapter, fluid });
     }
     Ok(Prepared {
         config,
         dir,
         solid_config,
         fluid_config,
+        openfoam,
     })
 }
 
@@ -255,21 +281,26 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
     })?;
     let connect = coordinator.connect_env();
 
+    // The OpenFOAM adapter is built (first run: minutes) before anything
+    // starts, so the registration timeout need not allow for it.
+    if let Some(foam) = &prepared.openfoam {
+        let log = dir.join("logs").join("openfoam-build.log");
+        tracing::info!(
+            "checking the OpenFOAM adapter library (adapters/openfoam/build.sh, log {})",
+            log.display()
+        );
+        crate::openfoam::ensure_built(&foam.adapter, &log)?;
+    }
+
     let mut children: Vec<ChildProcess> = Vec::new();
-    let participants = [
-        ("solid", "tfsi-solid", &prepared.solid_config),
-        ("fluid", "tfsi-fluid", &prepared.fluid_config),
-    ];
+    let commands = participant_commands(&prepared);
     match cfg.network.launch {
         Launch::Spawn => {
-            for (name, program, config) in participants {
-                let exe = find_executable(program)?;
-                let args: Vec<OsString> = vec![
-                    "participant".into(),
-                    config.as_os_str().to_owned(),
-                    "--output".into(),
-                    dir.as_os_str().to_owned(),
-                ];
+            for (name, program, args) in commands {
+                let exe = match program {
+                    Program::Builtin(p) => find_executable(p)?,
+                    Program::Script(p) => p,
+                };
                 let env = vec![
                     (ENV_CONNECT.to_string(), connect.clone()),
                     (ENV_RUN.to_string(), run.clone()),
@@ -286,12 +317,24 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
             }
         }
         Launch::Manual => {
+            let lines: Vec<String> = commands
+                .iter()
+                .map(|(name, program, args)| {
+                    let program = match program {
+                        Program::Builtin(p) => p.to_string(),
+                        Program::Script(p) => p.display().to_string(),
+                    };
+                    let args: Vec<String> =
+                        args.iter().map(|a| a.to_string_lossy().to_string()).collect();
+                    format!(
+                        "  {ENV_CONNECT}={connect} {ENV_RUN}={run} {ENV_PARTICIPANT}={name} {program} {}",
+                        args.join(" ")
+                    )
+                })
+                .collect();
             eprintln!(
-                "waiting for participants; start them with\n  {ENV_CONNECT}={connect} {ENV_RUN}={run} {ENV_PARTICIPANT}=solid tfsi-solid participant {} --output {}\n  {ENV_CONNECT}={connect} {ENV_RUN}={run} {ENV_PARTICIPANT}=fluid tfsi-fluid participant {} --output {}",
-                prepared.solid_config.display(),
-                dir.display(),
-                prepared.fluid_config.display(),
-                dir.display()
+                "waiting for participants; start them with\n{}",
+                lines.join("\n")
             );
         }
     }
@@ -318,12 +361,63 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
     let grace = Duration::from_secs(if result.is_ok() { 10 } else { 2 });
     for c in &mut children {
         if c.wait_for(grace).is_none() {
+            if c.name == "fluid" && prepared.openfoam.is_some() {
+                // SIGKILL of the script would orphan the solver: let the
+                // script forward a SIGTERM first.
+                tracing::warn!("fluid (OpenFOAM) did not exit after finish; terminating it");
+                crate::openfoam::terminate(c.pid());
+                if c.wait_for(Duration::from_secs(5)).is_some() {
+                    continue;
+                }
+            }
             tracing::warn!("{} did not exit after finish; killing it", c.name);
             c.kill();
         }
     }
     let _ = coordinator.close();
     result.map(|s| (s, dir.clone()))
+}
+
+/// What starts a participant: a binary of this build (found next to the
+/// coordinator or on PATH) or a script by path.
+enum Program {
+    Builtin(&'static str),
+    Script(PathBuf),
+}
+
+/// Program and arguments of each participant: the built-in solvers, or the
+/// OpenFOAM adapter's run_participant.sh on the prepared case.
+fn participant_commands(prepared: &Prepared) -> Vec<(&'static str, Program, Vec<OsString>)> {
+    let dir = &prepared.dir;
+    let builtin_args = |config: &Path| -> Vec<OsString> {
+        vec![
+            "participant".into(),
+            config.as_os_str().to_owned(),
+            "--output".into(),
+            dir.as_os_str().to_owned(),
+        ]
+    };
+    let fluid = match &prepared.openfoam {
+        None => (
+            Program::Builtin("tfsi-fluid"),
+            builtin_args(&prepared.fluid_config),
+        ),
+        Some(foam) => (
+            Program::Script(foam.adapter.join("run_participant.sh")),
+            vec![
+                prepared.fluid_config.as_os_str().to_owned(),
+                foam.fluid.processes.to_string().into(),
+            ],
+        ),
+    };
+    vec![
+        (
+            "solid",
+            Program::Builtin("tfsi-solid"),
+            builtin_args(&prepared.solid_config),
+        ),
+        ("fluid", fluid.0, fluid.1),
+    ]
 }
 
 fn drive(

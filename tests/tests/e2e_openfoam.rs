@@ -1,0 +1,689 @@
+//! `coordinator up` with `[fluid] backend = "openfoam"`: the paper's 3.1
+//! and 3.2 on OpenFOAM against the same analytic values as the built-in
+//! fluid (tests/tests/e2e_benchmarks.rs), both backends' errors side by side,
+//! parity of their profiles under refinement, np 2 against serial, and the
+//! faults (a bad case, a missing library, OpenFOAM killed mid-run).
+//!
+//! They need OpenFOAM (Debian's `openfoam` package) and the adapter
+//! (adapters/openfoam/build.sh). Without them they skip loudly, unless
+//! TFSI_REQUIRE_OPENFOAM=1 (scripts/test.sh, CI) makes that a failure.
+
+mod common;
+use common::*;
+
+use std::path::Path;
+use std::process::Command;
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use tfsi_coordinator::record::RunRecord;
+
+fn openfoam_ready() -> bool {
+    static READY: OnceLock<Result<(), String>> = OnceLock::new();
+    let ready = READY.get_or_init(|| {
+        let found = Command::new("sh")
+            .args(["-c", "command -v buoyantBoussinesqPimpleFoam"])
+            .output()
+            .map(|o| o.status.success())
+            .unwrap_or(false);
+        if !found {
+            return Err("OpenFOAM is not installed (apt-get install openfoam; \
+                        adapters/openfoam/build.sh does it as root)"
+                .into());
+        }
+        let out = Command::new(workspace().join("adapters/openfoam/build.sh"))
+            .arg("--if-stale")
+            .output()
+            .map_err(|e| format!("cannot run adapters/openfoam/build.sh: {e}"))?;
+        if !out.status.success() {
+            return Err(format!(
+                "adapters/openfoam/build.sh failed:\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            ));
+        }
+        Ok(())
+    });
+    match ready {
+        Ok(()) => true,
+        Err(why) => {
+            if std::env::var_os("TFSI_REQUIRE_OPENFOAM").is_some_and(|v| v == "1")
+                || std::env::var_os("CI").is_some()
+            {
+                panic!("OpenFOAM tests cannot run: {why}");
+            }
+            eprintln!(
+                "\n*** SKIPPING OpenFOAM end-to-end test: {why}. Build the adapter with adapters/openfoam/build.sh ***\n"
+            );
+            false
+        }
+    }
+}
+
+fn openfoam_case(name: &str) -> String {
+    std::fs::read_to_string(
+        workspace()
+            .join("cases")
+            .join(name)
+            .join("tfsi_openfoam.toml"),
+    )
+    .unwrap()
+}
+
+/// Replace `from` (which must occur) by `to`.
+fn edit(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "`{from}` not in the case");
+    text.replace(from, to)
+}
+
+/// The fluid's last accepted velocity (2 per dof) and temperature with the
+/// positions of its dofs (cell centroids for OpenFOAM, nodes for the
+/// built-in fluid), from run.mcap.
+struct FluidFields {
+    points: Vec<[f64; 2]>,
+    velocity: Vec<f64>,
+    temperature: Vec<f64>,
+}
+
+fn fluid_fields(run: &Path) -> FluidFields {
+    let record = RunRecord::read(&run.join("run.mcap")).unwrap();
+    let last = record.steps.last().expect("an accepted step");
+    let frame = record
+        .meshes
+        .iter()
+        .find(|m| m.participant == "fluid")
+        .expect("the fluid's mesh");
+    let mesh = &frame.mesh;
+    let points: Vec<[f64; 2]> = if frame.space == "cell" || frame.space == "P0" {
+        mesh.iter_cells()
+            .map(|(_, _, nodes, _)| {
+                let c = tfsi_mesh::mesh::centroid(&mesh.points, nodes);
+                [c[0], c[1]]
+            })
+            .collect()
+    } else {
+        mesh.points.iter().map(|p| [p[0], p[1]]).collect()
+    };
+    let get = |name: &str| {
+        record
+            .fields
+            .iter()
+            .filter(|f| f.participant == "fluid" && f.field == name && f.step == last.step)
+            .max_by_key(|f| f.iteration)
+            .unwrap_or_else(|| panic!("no fluid {name} at step {}", last.step))
+            .values
+            .clone()
+    };
+    let f = FluidFields {
+        points,
+        velocity: get("velocity"),
+        temperature: get("temperature"),
+    };
+    assert_eq!(f.temperature.len(), f.points.len(), "space {}", frame.space);
+    f
+}
+
+/// Linear interpolation of (coordinate, value) samples (sorted inside).
+fn interpolate(samples: &[(f64, f64)], at: f64) -> f64 {
+    let mut s = samples.to_vec();
+    s.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
+    let i = s
+        .windows(2)
+        .position(|w| w[0].0 <= at && at <= w[1].0)
+        .unwrap_or_else(|| panic!("{at} outside the samples"));
+    let (a, b) = (s[i], s[i + 1]);
+    a.1 + (b.1 - a.1) * (at - a.0) / (b.0 - a.0)
+}
+
+fn run_ok(name: &str, text: &str) -> std::path::PathBuf {
+    let started = Instant::now();
+    let (out, run) = up(name, text);
+    assert!(out.status.success(), "{name}: {}", stderr(&out));
+    eprintln!("{name}: {:.1} s", started.elapsed().as_secs_f64());
+    run
+}
+
+// ---------------------------------------------------------------- 3.1 Couette
+
+const H: f64 = 0.05;
+const U_PLATE: f64 = 0.05;
+
+/// The analytic channel profile of 3.1 (as in e2e_benchmarks.rs: the plate
+/// conducts, so its bottom is below 283 K by the heat it passes).
+fn couette_exact(y: f64) -> (f64, f64) {
+    let (d, mu, kf, ks) = (0.05, 1.0, 0.1, 237.0);
+    let bump = mu * U_PLATE * U_PLATE / (2.0 * kf);
+    let ti = (kf * (273.0 + bump) + ks * H / d * 283.0) / (kf + ks * H / d);
+    let eta = y / H;
+    (
+        U_PLATE * eta,
+        273.0 + (ti - 273.0) * eta + bump * eta * (1.0 - eta),
+    )
+}
+
+/// Linf errors of u and T over the channel's dofs (y <= h).
+fn couette_errors(f: &FluidFields) -> (f64, f64) {
+    let (mut eu, mut et) = (0.0f64, 0.0f64);
+    for (i, p) in f
+        .points
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p[1] <= H + 1e-12)
+    {
+        let (u, t) = couette_exact(p[1]);
+        eu = eu.max((f.velocity[2 * i] - u).abs());
+        et = et.max((f.temperature[i] - t).abs());
+    }
+    (eu, et)
+}
+
+/// The plate's shear force (x) from steps.csv: -mu U / h over 0.1 m.
+fn couette_force(run: &Path) -> f64 {
+    let csv = std::fs::read_to_string(run.join("steps.csv")).unwrap();
+    let row: Vec<f64> = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap_or(f64::NAN))
+        .collect();
+    row[row.len() - 3]
+}
+
+/// The profile u(y), T(y) of a run at the OpenFOAM cell centres `at` (the
+/// built-in nodal solution interpolated along x = 0, the flow being uniform
+/// in x).
+fn column_profile(f: &FluidFields, x: f64, at: &[f64]) -> Vec<(f64, f64)> {
+    let column: Vec<usize> = (0..f.points.len())
+        .filter(|&i| (f.points[i][0] - x).abs() < 1e-9)
+        .collect();
+    let u: Vec<(f64, f64)> = column
+        .iter()
+        .map(|&i| (f.points[i][1], f.velocity[2 * i]))
+        .collect();
+    let t: Vec<(f64, f64)> = column
+        .iter()
+        .map(|&i| (f.points[i][1], f.temperature[i]))
+        .collect();
+    at.iter()
+        .map(|&y| (interpolate(&u, y), interpolate(&t, y)))
+        .collect()
+}
+
+#[test]
+fn couette_on_openfoam_matches_the_analytic_profile_and_the_builtin_fluid() {
+    if !openfoam_ready() {
+        return;
+    }
+    let mut rows = Vec::new();
+    for refine in [1usize, 2] {
+        let ny = 20 * refine + 1;
+        let foam_text = edit(&openfoam_case("couette"), "NY = 21", &format!("NY = {ny}"));
+        let foam_run = run_ok(&format!("couette-openfoam-{refine}"), &foam_text);
+        let builtin_text = edit(
+            &case("couette"),
+            "cells = [4, 20]",
+            &format!("cells = [4, {}]", 20 * refine),
+        );
+        let builtin_run = run_ok(&format!("couette-builtin-{refine}"), &builtin_text);
+        let foam = fluid_fields(&foam_run);
+        let builtin = fluid_fields(&builtin_run);
+        let (fu, ft) = couette_errors(&foam);
+        let (bu, bt) = couette_errors(&builtin);
+        // Parity on the channel's cell centres of one OpenFOAM column.
+        let x0 = foam.points[0][0];
+        let centres: Vec<(usize, f64)> = (0..foam.points.len())
+            .filter(|&i| (foam.points[i][0] - x0).abs() < 1e-9 && foam.points[i][1] <= H)
+            .map(|i| (i, foam.points[i][1]))
+            .collect();
+        let ys: Vec<f64> = centres.iter().map(|c| c.1).collect();
+        let reference = column_profile(&builtin, 0.0, &ys);
+        let (mut pu, mut pt) = (0.0f64, 0.0f64);
+        for ((i, _), (u, t)) in centres.iter().zip(&reference) {
+            pu = pu.max((foam.velocity[2 * i] - u).abs());
+            pt = pt.max((foam.temperature[*i] - t).abs());
+        }
+        let force = couette_force(&foam_run);
+        rows.push((refine, fu, ft, bu, bt, pu, pt, force));
+    }
+    let shear = -1.0 * U_PLATE / H * 0.1;
+    eprintln!("couette (3.1), Linf over the channel: OpenFOAM (4 x NY cells) | built-in (4 x 20 refine Q1)");
+    for (refine, fu, ft, bu, bt, pu, pt, force) in &rows {
+        eprintln!(
+            "  refine {refine}: OpenFOAM u {fu:.3e} m/s T {ft:.3e} K | built-in u {bu:.3e} m/s T {bt:.3e} K | parity u {pu:.3e} m/s T {pt:.3e} K | OpenFOAM plate force {force:.6e} N/m (exact {shear:.6e})"
+        );
+    }
+    let (_, fu1, ft1, _, _, pu1, pt1, force1) = rows[0];
+    let (_, fu2, ft2, _, _, pu2, pt2, force2) = rows[1];
+    // Measured: u 4e-7 and 8e-7 m/s, T 1.8e-4 K (the built-in: 1.1e-6 m/s,
+    // 1.5e-4 and 8.5e-5 K); bounds about twice the measurement. The P0
+    // grid has its cell centres on y = h, so the error is the solvers' and
+    // the penalty's, not the grid's, and does not fall with refinement.
+    let bump = U_PLATE * U_PLATE / (8.0 * 0.1);
+    assert!(fu1 < 2e-6 && fu2 < 2e-6, "{fu1} {fu2}");
+    assert!(ft1 < 4e-4 && ft2 < 4e-4 && ft1 < 0.15 * bump, "{ft1} {ft2}");
+    assert!(pu1 < 2e-6 && pu2 < 2e-6, "parity u {pu1} {pu2}");
+    assert!(pt1 < 4e-4 && pt2 < 4e-4, "parity T {pt1} {pt2}");
+    for f in [force1, force2] {
+        assert!(
+            (f - shear).abs() < 1e-2 * shear.abs(),
+            "force {f} vs {shear}"
+        );
+    }
+}
+
+// ------------------------------------------------------------ 3.2 two blocks
+
+/// Series conduction (k_f = 0.6, k_s = 45 W/(m K)): the fluid line in the
+/// left block.
+fn two_blocks_flux() -> f64 {
+    10.0 / (0.1 / 0.6 + 0.1 / 45.0)
+}
+
+/// Linf error of the fluid temperature in the left block (x <= 0.1).
+fn two_blocks_error(f: &FluidFields) -> f64 {
+    let flux = two_blocks_flux();
+    f.points
+        .iter()
+        .zip(&f.temperature)
+        .filter(|(p, _)| p[0] <= 0.1 + 1e-12)
+        .map(|(p, t)| (t - (300.0 + flux / 0.6 * p[0])).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Heat into the solid (W/m), the last column of steps.csv.
+fn solid_heat(run: &Path) -> f64 {
+    let csv = std::fs::read_to_string(run.join("steps.csv")).unwrap();
+    csv.lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next_back()
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn two_blocks_on_openfoam_matches_the_series_lines_and_the_builtin_fluid() {
+    if !openfoam_ready() {
+        return;
+    }
+    let mut rows = Vec::new();
+    for refine in [1usize, 2] {
+        let nx = 40 * refine + 1;
+        let foam_text = edit(
+            &openfoam_case("two_blocks"),
+            "NX = 41",
+            &format!("NX = {nx}"),
+        );
+        let foam_text = edit(
+            &foam_text,
+            "cells = [20, 20]",
+            &format!("cells = [{}, {}]", 20 * refine, 20 * refine),
+        );
+        let foam_run = run_ok(&format!("two-blocks-openfoam-{refine}"), &foam_text);
+        let builtin_text = edit(
+            &case("two_blocks"),
+            "cells = [40, 20]",
+            &format!("cells = [{}, {}]", 40 * refine, 20 * refine),
+        );
+        let builtin_text = edit(
+            &builtin_text,
+            "cells = [20, 20]",
+            &format!("cells = [{}, {}]", 20 * refine, 20 * refine),
+        );
+        let builtin_run = run_ok(&format!("two-blocks-builtin-{refine}"), &builtin_text);
+        let foam = fluid_fields(&foam_run);
+        let builtin = fluid_fields(&builtin_run);
+        let fe = two_blocks_error(&foam);
+        let be = two_blocks_error(&builtin);
+        // Parity: T along x at mid height, on the OpenFOAM cell centres of
+        // the row nearest y = 0.05 (the field is uniform in y), against the
+        // built-in nodal T interpolated along its row y = 0.05.
+        let y_row = foam
+            .points
+            .iter()
+            .map(|p| p[1])
+            .min_by(|a, b| (a - 0.05).abs().partial_cmp(&(b - 0.05).abs()).unwrap())
+            .unwrap();
+        let row: Vec<usize> = (0..foam.points.len())
+            .filter(|&i| (foam.points[i][1] - y_row).abs() < 1e-9)
+            .collect();
+        let reference: Vec<(f64, f64)> = (0..builtin.points.len())
+            .filter(|&i| (builtin.points[i][1] - 0.05).abs() < 1e-9)
+            .map(|i| (builtin.points[i][0], builtin.temperature[i]))
+            .collect();
+        let parity = row
+            .iter()
+            .map(|&i| (foam.temperature[i] - interpolate(&reference, foam.points[i][0])).abs())
+            .fold(0.0, f64::max);
+        rows.push((
+            refine,
+            nx,
+            fe,
+            be,
+            parity,
+            solid_heat(&foam_run),
+            solid_heat(&builtin_run),
+        ));
+    }
+    let flux = two_blocks_flux();
+    let expected = -(flux * 0.1 - 0.6 * flux / 45.0 * 0.1);
+    eprintln!("two blocks (3.2), fluid T Linf in the left block: OpenFOAM (NX x 4 cells) | built-in (40 x 20 refine Q1)");
+    for (refine, nx, fe, be, parity, fh, bh) in &rows {
+        eprintln!(
+            "  refine {refine}: OpenFOAM NX {nx} {fe:.3e} K | built-in {be:.3e} K | parity {parity:.3e} K | heat into the solid OpenFOAM {fh:.4} W/m, built-in {bh:.4} W/m (expected {expected:.4})"
+        );
+    }
+    let (_, _, fe1, _, p1, fh1, _) = rows[0];
+    let (_, _, fe2, _, p2, fh2, _) = rows[1];
+    assert!(
+        fe1 < 5e-3 && fe2 < 0.6 * fe1,
+        "OpenFOAM errors {fe1} then {fe2}"
+    );
+    // Measured 1.7e-3 then 1.1e-3 K: both first order, the P0 penalty
+    // (covered-part average over the half-covered column) and the Q1 one
+    // differ at O(h).
+    assert!(
+        p1 < 3.5e-3 && p2 < 0.75 * p1,
+        "parity does not improve: {p1} then {p2}"
+    );
+    for h in [fh1, fh2] {
+        assert!(
+            (h - expected).abs() < 1e-2 * expected.abs(),
+            "{h} vs {expected}"
+        );
+    }
+}
+
+// --------------------------------------------------------------- parallel
+
+/// (centroid, u, T) per cell, sorted by position, of a run's last fields.
+fn by_position(f: &FluidFields) -> Vec<([f64; 2], [f64; 2], f64)> {
+    let mut cells: Vec<_> = (0..f.points.len())
+        .map(|i| {
+            (
+                f.points[i],
+                [f.velocity[2 * i], f.velocity[2 * i + 1]],
+                f.temperature[i],
+            )
+        })
+        .collect();
+    cells.sort_by(|a, b| (a.0[1], a.0[0]).partial_cmp(&(b.0[1], b.0[0])).unwrap());
+    cells
+}
+
+/// Largest differences between a serial and a `processes = 2` run of
+/// `text`: (u relative to `u_scale`, T relative).
+fn np2_difference(name: &str, text: &str, u_scale: f64) -> (f64, f64) {
+    let serial = fluid_fields(&run_ok(&format!("{name}-np1"), text));
+    let parallel = fluid_fields(&run_ok(
+        &format!("{name}-np2"),
+        &edit(text, "processes = 1", "processes = 2"),
+    ));
+    let (a, b) = (by_position(&serial), by_position(&parallel));
+    assert_eq!(a.len(), b.len());
+    let (mut du, mut dt) = (0.0f64, 0.0f64);
+    for (s, p) in a.iter().zip(&b) {
+        assert!((s.0[0] - p.0[0]).abs() < 1e-12 && (s.0[1] - p.0[1]).abs() < 1e-12);
+        du = du.max((s.1[0] - p.1[0]).abs().max((s.1[1] - p.1[1]).abs()) / u_scale);
+        dt = dt.max((s.2 - p.2).abs() / s.2);
+    }
+    (du, dt)
+}
+
+#[test]
+fn two_processes_agree_with_serial_through_the_coordinator() {
+    if !openfoam_ready() {
+        return;
+    }
+    // Two blocks: every rank's cells take part in the transfer; the result
+    // is the serial one to 1e-6. (Couette with T_SOLVER = GAMG dies with
+    // SIGFPE in GAMG's coarsest-level PBiCGStab on 2 ranks: not covered.)
+    let (_, dt_blocks) = np2_difference("blocks", &openfoam_case("two_blocks"), 1.0);
+    eprintln!(
+        "processes = 2 vs serial through coordinator up, two blocks: largest relative T difference {dt_blocks:.2e}"
+    );
+    assert!(dt_blocks <= 1e-6, "{dt_blocks}");
+}
+
+// ------------------------------------------------------------------ faults
+
+#[test]
+fn a_bad_case_is_one_error_naming_the_log_to_read() {
+    if !openfoam_ready() {
+        return;
+    }
+    let text = openfoam_case("couette");
+    // An unknown template: refused before anything starts.
+    let (out, _) = up(
+        "foam-no-template",
+        &edit(&text, "case = \"couette\"", "case = \"no_such_case\""),
+    );
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("no_such_case") && err.contains("foam_cases"),
+        "{err}"
+    );
+
+    // A template folder missing a field file: OpenFOAM stops before it
+    // registers; the error names the fluid and its log.
+    let dir = scratch("foam-broken-template");
+    let template = dir.join("broken");
+    let copied = Command::new("cp")
+        .arg("-r")
+        .arg(workspace().join("foam_cases/couette"))
+        .arg(&template)
+        .status()
+        .unwrap();
+    assert!(copied.success());
+    std::fs::remove_file(template.join("0/T")).unwrap();
+    let started = Instant::now();
+    let (out, run) = up(
+        "foam-missing-file",
+        &edit(
+            &text,
+            "case = \"couette\"",
+            &format!("case = \"{}\"", template.display()),
+        ),
+    );
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    let log = run.join("logs/fluid.log");
+    assert!(
+        err.contains("fluid") && err.contains(&log.display().to_string()),
+        "{err}"
+    );
+    assert!(
+        std::fs::read_to_string(&log).unwrap().contains("0/T"),
+        "the log says which file"
+    );
+    eprintln!(
+        "missing 0/T: `up` failed after {:.1} s with:\n{err}",
+        started.elapsed().as_secs_f64()
+    );
+
+    // A placeholder the template's defaults do not set: prepare_case.sh
+    // refuses before anything starts, and the error names its log.
+    let unset = dir.join("unset");
+    assert!(Command::new("cp")
+        .arg("-r")
+        .arg(workspace().join("foam_cases/couette"))
+        .arg(&unset)
+        .status()
+        .unwrap()
+        .success());
+    let u = std::fs::read_to_string(unset.join("0/U")).unwrap();
+    std::fs::write(
+        unset.join("0/U"),
+        u.replace("uniform (0 0 0)", "uniform (@U_NOT_SET@ 0 0)"),
+    )
+    .unwrap();
+    let (out, run) = up(
+        "foam-unset-placeholder",
+        &edit(
+            &text,
+            "case = \"couette\"",
+            &format!("case = \"{}\"", unset.display()),
+        ),
+    );
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("U_NOT_SET")
+            && err.contains(&run.join("logs/fluid-prepare.log").display().to_string()),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_missing_adapter_library_is_one_error_naming_the_log() {
+    if !openfoam_ready() {
+        return;
+    }
+    let dir = scratch("foam-nolib");
+    let case_file = dir.join("tfsi.toml");
+    std::fs::write(&case_file, openfoam_case("couette")).unwrap();
+    let out = Command::new(bin_dir().join("coordinator"))
+        .args(["up", "--quiet", "--output"])
+        .arg(dir.join("run"))
+        .arg(&case_file)
+        .env("TFSI_OPENFOAM_LIB_DIR", dir.join("no-such-lib"))
+        .output()
+        .unwrap();
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    let log = dir.join("run/logs/fluid.log");
+    assert!(
+        err.contains("fluid") && err.contains(&log.display().to_string()),
+        "{err}"
+    );
+    assert!(
+        err.contains("libtfsiFoam.so"),
+        "the last lines say what is missing: {err}"
+    );
+}
+
+/// Pids of OpenFOAM solvers running on the case folder `case`.
+fn solver_pids(case: &Path) -> Vec<u32> {
+    let needle = case.display().to_string();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|pid| {
+            let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            cmd.starts_with("buoyantBoussinesqPimpleFoam") && cmd.contains(&needle)
+        })
+        .collect()
+}
+
+#[test]
+fn killing_openfoam_mid_run_ends_up_naming_the_fluid() {
+    if !openfoam_ready() {
+        return;
+    }
+    // Many short steps, so that the run is still going when it is killed.
+    let text = edit(
+        &edit(&openfoam_case("couette"), "dt = 1e9", "dt = 1e-3"),
+        "end_time = 1e9",
+        "end_time = 1000.0",
+    );
+    let dir = scratch("foam-killed");
+    let case_file = dir.join("tfsi.toml");
+    std::fs::write(&case_file, text).unwrap();
+    let run = dir.join("run");
+    let mut child = Command::new(bin_dir().join("coordinator"))
+        .args(["up", "--quiet", "--output"])
+        .arg(&run)
+        .arg(&case_file)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for a few accepted steps.
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        let rows = std::fs::read_to_string(run.join("steps.csv"))
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if rows > 3 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "no steps after 120 s");
+        assert!(child.try_wait().unwrap().is_none(), "up ended early");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let pids = solver_pids(&run.join("fluid_case"));
+    assert_eq!(pids.len(), 1, "one solver process: {pids:?}");
+    let killed_at = Instant::now();
+    assert!(Command::new("kill")
+        .args(["-KILL", &pids[0].to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            killed_at.elapsed() < Duration::from_secs(30),
+            "up still running 30 s after OpenFOAM was killed"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let seconds = killed_at.elapsed().as_secs_f64();
+    let mut err = String::new();
+    use std::io::Read;
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(!status.success());
+    assert!(err.contains("fluid"), "{err}");
+    assert!(
+        err.contains(&run.join("logs/fluid.log").display().to_string()),
+        "{err}"
+    );
+    eprintln!("OpenFOAM killed: `up` exited ({status}) after {seconds:.1} s:\n{err}");
+    assert!(seconds < 15.0, "{seconds} s");
+    // The record survives up to the last completed iteration.
+    let record = RunRecord::read(&run.join("run.mcap")).unwrap();
+    assert!(record.steps.len() >= 3);
+}
+
+#[test]
+fn check_validates_an_openfoam_case() {
+    if !openfoam_ready() {
+        return;
+    }
+    let path = workspace().join("cases/couette/tfsi_openfoam.toml");
+    let out = Command::new(bin_dir().join("coordinator"))
+        .arg("check")
+        .arg(&path)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &stderr(&out);
+    assert!(out.status.success(), "{text}");
+    assert!(
+        text.contains("fluid backend openfoam") && text.contains("84 cells"),
+        "{text}"
+    );
+    let dir = scratch("foam-check-bad");
+    let bad = dir.join("tfsi.toml");
+    std::fs::write(
+        &bad,
+        edit(&openfoam_case("couette"), "NX = 4", "NX = 4\nnx = 4"),
+    )
+    .unwrap();
+    let out = Command::new(bin_dir().join("coordinator"))
+        .arg("check")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let text = stderr(&out);
+    assert!(!out.status.success());
+    assert!(text.contains("fluid.parameters.nx"), "{text}");
+}
