@@ -1,0 +1,109 @@
+//! `coordinator up` on the paper's benchmark 3.3 (flow regimes), coarse and
+//! short: the physics a reader can check without a reference solution.
+
+mod common;
+use common::*;
+
+const H: f64 = 1e-3;
+
+/// The fast regime (v0 = 500) on the coarse grids (fluid cells 0.1 mm,
+/// solid cells 0.1 mm), five steps of 0.02 s.
+fn coarse_fast_case() -> String {
+    let dir = workspace().join("cases/flow_regimes");
+    let text = std::fs::read_to_string(dir.join("tfsi_fast.toml")).unwrap();
+    let replaced = text
+        .replace(
+            "file = \"asperities_medium.msh\"",
+            &format!("file = \"{}\"", dir.join("asperities_coarse.msh").display()),
+        )
+        .replace("cells = [160, 20]", "cells = [80, 10]")
+        .replace("end_time = 0.8\ndt = 0.01", "end_time = 0.1\ndt = 0.02")
+        .replace("write_every = 10", "write_every = 1");
+    assert_ne!(replaced, text);
+    assert!(replaced.contains("cells = [80, 10]") && replaced.contains("dt = 0.02"));
+    replaced
+}
+
+#[test]
+fn flow_regimes_fast_inlet_parabola_constriction_and_heat_into_the_rock() {
+    let (out, run) = up("flow-regimes-fast", &coarse_fast_case());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v0 = 500.0;
+    let inlet = |y: f64| 100.0 * v0 * (H - y) * y;
+    let (p, u, comps) = last_fields(&run, "fluid", "velocity");
+    // Inlet profile one node row into the channel (x = 0.01 cm, the paper's
+    // Figure 11): the Poiseuille parabola.
+    let mut inlet_err = 0.0f64;
+    let mut n_inlet = 0;
+    for (i, x) in p.iter().enumerate() {
+        if (x[0] - 1e-4).abs() < 1e-12 {
+            inlet_err = inlet_err.max((u[i * comps] - inlet(x[1])).abs());
+            n_inlet += 1;
+        }
+    }
+    let peak_in = inlet(H / 2.0);
+    assert!(n_inlet >= 21, "no node column at x = 0.01 cm");
+    // Mass conservation through the gap between the asperities (0.4 H
+    // wide) at x = 0.4 cm: the flux equals the inlet's 100 v0 H^3 / 6, and
+    // a developed profile there peaks at 2.5 x the inlet's peak.
+    let mut column: Vec<(f64, f64)> = p
+        .iter()
+        .enumerate()
+        .filter(|(_, x)| (x[0] - 4e-3).abs() < 1e-12)
+        .map(|(i, x)| (x[1], u[i * comps]))
+        .collect();
+    column.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Simpson's rule per Q2 cell (nodes come in threes) integrates the
+    // piecewise-quadratic velocity exactly.
+    assert!(column.len() % 2 == 1, "a Q2 node column has an odd count");
+    let flux: f64 = (0..column.len() - 2)
+        .step_by(2)
+        .map(|i| {
+            let (y0, u0) = column[i];
+            let (_, u1) = column[i + 1];
+            let (y2, u2) = column[i + 2];
+            (y2 - y0) / 6.0 * (u0 + 4.0 * u1 + u2)
+        })
+        .sum();
+    let flux_in = 100.0 * v0 * H.powi(3) / 6.0;
+    let peak_gap = column.iter().map(|c| c.1).fold(f64::MIN, f64::max);
+    // Inside the asperities the penalty holds the water at the rock's rest.
+    let in_rock = column
+        .iter()
+        .filter(|c| c.0 < 0.3 * H - 1e-12 || c.0 > 0.7 * H + 1e-12)
+        .map(|c| c.1.abs())
+        .fold(0.0, f64::max);
+    // Temperatures: the rock starts at and is held at 300 K at its bases,
+    // the water starts and enters at 550 K: the heat goes into the rock.
+    let (_, ts, _) = last_fields(&run, "solid", "temperature");
+    let (tmin, tmax) = ts
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &t| (a.min(t), b.max(t)));
+    let tmean = ts.iter().sum::<f64>() / ts.len() as f64;
+    let csv = std::fs::read_to_string(run.join("steps.csv")).unwrap();
+    let heat: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
+        .collect();
+    eprintln!(
+        "3.3 fast, coarse: inlet max error {:.2e} of the peak; gap flux {flux:.4e} vs inlet {flux_in:.4e} m^2/s; gap peak {:.4} cm/s = {:.3} x inlet peak; |u| in rock <= {in_rock:.2e}; solid T {tmin:.3}..{tmax:.3} K, mean {tmean:.3}; heat into the rock {:?} W/m",
+        inlet_err / peak_in,
+        peak_gap * 100.0,
+        peak_gap / peak_in,
+        heat
+    );
+    assert!(inlet_err < 1e-2 * peak_in, "inlet not parabolic");
+    assert!(
+        (flux - flux_in).abs() < 1e-3 * flux_in,
+        "gap flux {flux} vs inlet flux {flux_in}"
+    );
+    assert!(
+        (peak_gap / peak_in - 2.5).abs() < 0.25,
+        "gap peak {peak_gap} is not about 2.5 x the inlet peak {peak_in}"
+    );
+    assert!(in_rock < 1e-2 * peak_in, "water moves inside the rock");
+    assert!(tmin >= 300.0 - 1e-6 && tmax <= 550.0, "{tmin} {tmax}");
+    assert!(tmean > 300.5, "the rock did not warm: mean {tmean}");
+    assert!(heat.len() == 5 && heat.iter().all(|&q| q > 0.0), "{heat:?}");
+}
