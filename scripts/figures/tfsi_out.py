@@ -13,7 +13,11 @@ def series(run_dir, participant):
     """[(time, path)] of the participant's PVD collection, sorted by time."""
     pvd = os.path.join(run_dir, f"{participant}.pvd")
     if not os.path.isfile(pvd):
-        raise SystemExit(f"{pvd}: missing; run the benchmark first (scripts/benchmark.sh)")
+        hint = ""
+        if participant == "fluid" and os.path.isfile(os.path.join(run_dir, "run.mcap")):
+            hint = (" (an OpenFOAM fluid writes no fluid.pvd: its cell fields are in run.mcap, "
+                    "`coordinator replay run.mcap --export DIR`; these scripts do not read that yet)")
+        raise SystemExit(f"{pvd}: missing; run the benchmark first (scripts/benchmark.sh){hint}")
     root = ET.parse(pvd).getroot()
     out = []
     for ds in root.iter("DataSet"):
