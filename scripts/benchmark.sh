@@ -17,7 +17,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/setup.sh
 
-usage() { sed -n 2,16p "$0" >&2; exit 2; }
+usage() { sed -n 2,15p "$0" >&2; exit 2; }
 [ $# -ge 1 ] || usage
 bench=$1; shift
 backend=builtin; resolution=; figures_only=0
