@@ -1,9 +1,10 @@
 //! `tfsi-fluid`: the built-in incompressible thermal fluid of the
-//! co-simulation, on a fixed (Eulerian) quadrilateral grid that also covers
-//! the solid (fictitious domain).
+//! co-simulation, on a fixed (Eulerian) grid of quadrilaterals and/or
+//! triangles that also covers the solid (fictitious domain).
 //!
-//! - Taylor-Hood Q2/Q1 for velocity/pressure, Q2 for temperature (the
-//!   velocity nodes), on `mesh.to_quadratic()` of a Quad4 grid;
+//! - Taylor-Hood Q2/Q1 on quadrilaterals, P2/P1 on triangles, for
+//!   velocity/pressure, second order for temperature (the velocity nodes),
+//!   on `mesh.to_quadratic()` of a Quad4/Tri3 (or Quad9/Tri6) mesh;
 //! - implicit Euler, BDF2 or steady; Picard (Oseen) iterations;
 //! - energy with convection (SUPG), conduction and viscous dissipation;
 //! - penalty rho w_i/eps (u_i - u~_i) and rho c w_i/eps (T_i - T~_i),

@@ -5,7 +5,7 @@
 use tfsi_mesh::Expr;
 
 use crate::config::ObstacleShape;
-use crate::space::{q2_reference, Space};
+use crate::space::Space;
 use crate::PenaltyData;
 
 impl ObstacleShape {
@@ -35,9 +35,13 @@ impl ObstacleShape {
 
 /// Weights integral_{region} w_i dx per mesh node: each cell touching the
 /// region's bounding box is split into `subdivisions`^2 sub-cells with a
-/// 3x3 Gauss rule each. Q2 functions change sign inside a cell, so a cell
-/// cut by the boundary can give a slightly negative integral for a node
-/// outside the region; those are clamped to zero (the weights must be >= 0).
+/// Gauss rule each. On quads w_i is the Q2 function; Q2 functions change
+/// sign inside a cell, so a cell cut by the boundary can give a slightly
+/// negative integral for a node outside the region; those are clamped to
+/// zero (the weights must be >= 0). On triangles w_i is the hat function of
+/// the node on the four sub-triangles of its Tri6 cell (the same
+/// non-negative basis the coupled transfer uses: P2 vertex functions
+/// integrate to zero, so a P2 weight would leave the vertices unpenalised).
 pub fn region_weights(space: &Space, shape: &ObstacleShape, subdivisions: usize) -> Vec<f64> {
     let (lo, hi) = shape.bounds();
     let pts = &space.mesh.points;
@@ -46,9 +50,10 @@ pub fn region_weights(space: &Space, shape: &ObstacleShape, subdivisions: usize)
     let gw = [5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0];
     let s = subdivisions.max(1);
     let h = 2.0 / s as f64;
-    for c in &space.cell_nodes {
+    for (ci, c) in space.cell_nodes.iter().enumerate() {
+        let r = space.reference(ci);
         let (mut clo, mut chi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for &v in &c[..4] {
+        for &v in &c[..r.n_pressure] {
             for d in 0..2 {
                 clo[d] = clo[d].min(pts[v][d]);
                 chi[d] = chi[d].max(pts[v][d]);
@@ -57,32 +62,70 @@ pub fn region_weights(space: &Space, shape: &ObstacleShape, subdivisions: usize)
         if chi[0] < lo[0] || clo[0] > hi[0] || chi[1] < lo[1] || clo[1] > hi[1] {
             continue;
         }
-        let coords: Vec<[f64; 2]> = c.iter().map(|&n| [pts[n][0], pts[n][1]]).collect();
-        for sj in 0..s {
-            for si in 0..s {
-                for (j, wj) in g.iter().zip(gw) {
-                    for (i, wi) in g.iter().zip(gw) {
-                        let xi = [
-                            -1.0 + h * (si as f64 + 0.5 * (1.0 + i)),
-                            -1.0 + h * (sj as f64 + 0.5 * (1.0 + j)),
-                        ];
-                        let (n, dn, _) = q2_reference(xi);
-                        let (mut x, mut jac) = ([0.0; 2], [[0.0; 2]; 2]);
-                        for a in 0..9 {
-                            for d in 0..2 {
-                                x[d] += n[a] * coords[a][d];
-                                for k in 0..2 {
-                                    jac[d][k] += coords[a][d] * dn[a][k];
-                                }
-                            }
+        let coords: Vec<[f64; 2]> = c[..r.n_nodes]
+            .iter()
+            .map(|&n| [pts[n][0], pts[n][1]])
+            .collect();
+        let add = |xi: [f64; 2], w_ref: f64, weight: &mut Vec<f64>| {
+            let (n, dn, _) = r.values(xi);
+            let (mut x, mut jac) = ([0.0; 2], [[0.0; 2]; 2]);
+            for a in 0..r.n_nodes {
+                for d in 0..2 {
+                    x[d] += n[a] * coords[a][d];
+                    for k in 0..2 {
+                        jac[d][k] += coords[a][d] * dn[a][k];
+                    }
+                }
+            }
+            if !shape.contains(x) {
+                return;
+            }
+            let det = jac[0][0] * jac[1][1] - jac[0][1] * jac[1][0];
+            let w = w_ref * det;
+            if r.n_nodes == 9 {
+                for a in 0..9 {
+                    weight[c[a]] += w * n[a];
+                }
+            } else {
+                for (a, hat) in sub_triangle_hats(xi).iter().enumerate() {
+                    weight[c[a]] += w * hat;
+                }
+            }
+        };
+        if r.n_nodes == 9 {
+            for sj in 0..s {
+                for si in 0..s {
+                    for (j, wj) in g.iter().zip(gw) {
+                        for (i, wi) in g.iter().zip(gw) {
+                            let xi = [
+                                -1.0 + h * (si as f64 + 0.5 * (1.0 + i)),
+                                -1.0 + h * (sj as f64 + 0.5 * (1.0 + j)),
+                            ];
+                            add(xi, wi * wj * 0.25 * h * h, &mut weight);
                         }
-                        if !shape.contains(x) {
-                            continue;
-                        }
-                        let det = jac[0][0] * jac[1][1] - jac[0][1] * jac[1][0];
-                        let w = wi * wj * 0.25 * h * h * det;
-                        for a in 0..9 {
-                            weight[c[a]] += w * n[a];
+                    }
+                }
+            }
+        } else {
+            // s^2 sub-triangles of the reference triangle (s(s+1)/2 upright,
+            // s(s-1)/2 inverted), a degree-2 rule on each.
+            let d = 1.0 / s as f64;
+            let rule = [
+                [1.0 / 6.0, 1.0 / 6.0],
+                [2.0 / 3.0, 1.0 / 6.0],
+                [1.0 / 6.0, 2.0 / 3.0],
+            ];
+            for j in 0..s {
+                for i in 0..s - j {
+                    let (x0, y0) = (i as f64 * d, j as f64 * d);
+                    for p in rule {
+                        add([x0 + d * p[0], y0 + d * p[1]], d * d / 6.0, &mut weight);
+                        if i + j + 1 < s {
+                            add(
+                                [x0 + d - d * p[0], y0 + d - d * p[1]],
+                                d * d / 6.0,
+                                &mut weight,
+                            );
                         }
                     }
                 }
@@ -91,6 +134,34 @@ pub fn region_weights(space: &Space, shape: &ObstacleShape, subdivisions: usize)
     }
     weight.iter_mut().for_each(|w| *w = w.max(0.0));
     weight
+}
+
+/// Hat functions of the six Tri6 nodes on the four sub-triangles
+/// (0,3,5), (3,1,4), (5,4,2), (3,4,5) of the reference triangle, at `xi`.
+pub fn sub_triangle_hats(xi: [f64; 2]) -> [f64; 6] {
+    let l = [1.0 - xi[0] - xi[1], xi[0], xi[1]];
+    let mut h = [0.0; 6];
+    // Corner sub-triangle of vertex k when l_k >= 1/2: there the hat of
+    // vertex k is 2 l_k - 1 and those of its two edges 2 l_other.
+    let edges = [(0usize, 1usize, 3usize), (1, 2, 4), (2, 0, 5)];
+    for k in 0..3 {
+        if l[k] >= 0.5 {
+            h[k] = 2.0 * l[k] - 1.0;
+            for &(a, b, e) in &edges {
+                if a == k || b == k {
+                    let other = if a == k { b } else { a };
+                    h[e] = 2.0 * l[other];
+                }
+            }
+            return h;
+        }
+    }
+    // Middle sub-triangle (3, 4, 5): hat of edge (a, b) is 1 - 2 l_opposite.
+    for &(a, b, e) in &edges {
+        let opposite = 3 - a - b;
+        h[e] = 1.0 - 2.0 * l[opposite];
+    }
+    h
 }
 
 /// Penalty data of a rigid obstacle with prescribed velocity and
@@ -119,5 +190,85 @@ pub fn obstacle_penalty(
         velocity: vel,
         temperature: temp,
         thermal: temperature.is_some(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tfsi_mesh::fe::CellValues;
+    use tfsi_mesh::generate::{rectangle, Shape};
+
+    /// On triangles the penalty weights are integrals of the hat functions
+    /// of `velocity_nodes().refine_quadratic()` (the mesh the coupling
+    /// registers): checked against tfsi-mesh's own Tri3 values on that
+    /// mesh, for a box whose edges lie on refined-cell edges (so a sub-cell
+    /// Gauss rule is exact), and all >= 0.
+    #[test]
+    fn triangle_weights_are_the_refined_hat_integrals_and_non_negative() {
+        let mesh = rectangle([0.0, 0.0], [1.0, 1.0], 4, 4, Shape::Triangle).unwrap();
+        let space = Space::new(&mesh, None).unwrap();
+        let refined = space.mesh.refine_quadratic().unwrap();
+        assert!(refined
+            .cells
+            .iter()
+            .all(|b| b.kind == tfsi_mesh::CellKind::Tri3));
+        let boxes = [
+            ObstacleShape::Box {
+                lower: [-1.0, -1.0],
+                upper: [2.0, 2.0],
+            },
+            ObstacleShape::Box {
+                lower: [0.25, -1.0],
+                upper: [0.625, 0.5],
+            },
+        ];
+        for shape in boxes {
+            let w = region_weights(&space, &shape, 8);
+            let mut expected = vec![0.0; space.n_points()];
+            let mut cv = CellValues::with_degree(tfsi_mesh::CellKind::Tri3, 2);
+            let mut coords = Vec::new();
+            for (_, _, nodes, _) in refined.iter_cells() {
+                refined.gather(nodes, &mut coords);
+                let centre = tfsi_mesh::mesh::centroid(&refined.points, nodes);
+                if !shape.contains([centre[0], centre[1]]) {
+                    continue;
+                }
+                cv.reinit(&coords, 2).unwrap();
+                for q in 0..cv.n_points() {
+                    for (a, &node) in nodes.iter().enumerate() {
+                        expected[node] += cv.n(q, a) * cv.jxw[q];
+                    }
+                }
+            }
+            for (i, (&got, &want)) in w.iter().zip(&expected).enumerate() {
+                assert!(got >= 0.0, "node {i}: negative weight {got}");
+                assert!((got - want).abs() < 1e-14, "node {i}: {got} vs {want}");
+            }
+            if let ObstacleShape::Box { lower, .. } = shape {
+                if lower[0] < 0.0 {
+                    // Full cover: the weights are the lumping measures.
+                    for (g, m) in w.iter().zip(&space.point_integral) {
+                        assert!((g - m).abs() < 1e-14);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn sub_triangle_hats_are_a_partition_of_unity_and_nodal() {
+        let nodes = tfsi_mesh::CellKind::Tri6.reference_nodes();
+        for (i, p) in nodes.iter().enumerate() {
+            let h = sub_triangle_hats([p[0], p[1]]);
+            for (j, v) in h.iter().enumerate() {
+                assert!((v - if i == j { 1.0 } else { 0.0 }).abs() < 1e-14);
+            }
+        }
+        for xi in [[0.1, 0.2], [0.3, 0.3], [0.05, 0.9], [0.6, 0.1]] {
+            let h = sub_triangle_hats(xi);
+            assert!(h.iter().all(|&v| v >= -1e-15));
+            assert!((h.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+        }
     }
 }

@@ -8,8 +8,9 @@
 //!   `penalty_heat_density` (1, W/m³), zero at nodes a boundary condition
 //!   prescribes (their equation is replaced, so they exert no reaction).
 //!
-//! The coupling sees the Q2 velocity nodes through the linear mesh that
-//! splits every Quad9 into four Quad4 ([`tfsi_mesh::Mesh::refine_quadratic`]):
+//! The coupling sees the Q2/P2 velocity nodes through the linear mesh that
+//! splits every Quad9 into four Quad4 and every Tri6 into four Tri3
+//! ([`tfsi_mesh::Mesh::refine_quadratic`]):
 //! the same nodes, but hat functions that are non-negative, so the lumped
 //! penalty weights (row sums of the transfer operator) are too.
 

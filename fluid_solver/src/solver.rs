@@ -5,6 +5,7 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -12,8 +13,8 @@ use tfsi_mesh::io::{Field, PvdWriter};
 use tfsi_mesh::{Expr, Mesh};
 
 use crate::config::{FluidConfig, Scheme, ThermalCondition, VelocityCondition};
-use crate::space::{Space, NQ};
-use crate::system::{momentum_columns, scalar_columns, Blocks, ReducedSystem};
+use crate::space::{Space, NN, NP};
+use crate::system::{momentum_columns, scalar_columns, Blocks, Factored, ReducedSystem};
 use crate::FluidError;
 
 /// Penalty data per velocity/temperature node, nodal and lumped.
@@ -150,8 +151,8 @@ struct State {
     dt_old: Option<f64>,
 }
 
-/// Per-cell mass, stiffness and the two divergence blocks (4 x 9).
-type ConstantLocals = ([f64; 81], [f64; 81], [[f64; 36]; 2]);
+/// Per-cell mass, stiffness and the two divergence blocks (NP x NN).
+type ConstantLocals = ([f64; NN * NN], [f64; NN * NN], [[f64; NP * NN]; 2]);
 
 /// Source of a prescribed value.
 #[derive(Debug, Clone, Copy)]
@@ -161,7 +162,7 @@ enum Fixed {
     Expr(usize, usize),
 }
 
-/// Built-in incompressible thermal fluid on a quadrilateral grid.
+/// Built-in incompressible thermal fluid on a grid of quadrilaterals and/or triangles.
 pub struct FluidSolver {
     config: FluidConfig,
     space: Space,
@@ -189,6 +190,11 @@ pub struct FluidSolver {
     temperature_prescribed: Vec<bool>,
     out_velocity: Vec<f64>,
     out_temperature: Vec<f64>,
+    /// The last momentum factorisation (see `advance`).
+    momentum_lu: Option<Arc<Factored>>,
+    /// The factorisation at the checkpoint: a repeated step starts from the
+    /// same approximate inverse as the first attempt, so it is bitwise the same.
+    saved_lu: Option<Arc<Factored>>,
 }
 
 impl FluidSolver {
@@ -354,26 +360,30 @@ impl FluidSolver {
         let mut mass = vec![0.0; nnz];
         let mut stiffness = vec![0.0; nnz];
         let mut div = [vec![0.0; nnz], vec![0.0; nnz]];
-        let r = &space.reference;
         let locals: Vec<ConstantLocals> = space
             .geometry
             .par_iter()
-            .map(|g| {
-                let (mut m, mut k, mut d) = ([0.0; 81], [0.0; 81], [[0.0; 36]; 2]);
-                for q in 0..NQ {
+            .enumerate()
+            .map(|(ci, g)| {
+                let r = space.reference(ci);
+                let (nn, np) = (r.n_nodes, r.n_pressure);
+                let mut m = [0.0; NN * NN];
+                let mut k = [0.0; NN * NN];
+                let mut d = [[0.0; NP * NN]; 2];
+                for q in 0..r.n_points {
                     let w = g.jxw[q];
-                    for a in 0..9 {
-                        for b in 0..9 {
-                            m[a * 9 + b] += w * r.shape[q][a] * r.shape[q][b];
-                            k[a * 9 + b] += w
+                    for a in 0..nn {
+                        for b in 0..nn {
+                            m[a * NN + b] += w * r.shape[q][a] * r.shape[q][b];
+                            k[a * NN + b] += w
                                 * (g.grad[q][a][0] * g.grad[q][b][0]
                                     + g.grad[q][a][1] * g.grad[q][b][1]);
                         }
                     }
-                    for a in 0..4 {
-                        for b in 0..9 {
+                    for a in 0..np {
+                        for b in 0..nn {
                             for c in 0..2 {
-                                d[c][a * 9 + b] -= w * r.pshape[q][a] * g.grad[q][b][c];
+                                d[c][a * NN + b] -= w * r.pshape[q][a] * g.grad[q][b][c];
                             }
                         }
                     }
@@ -381,15 +391,22 @@ impl FluidSolver {
                 (m, k, d)
             })
             .collect();
-        for (pos, (m, k, d)) in space.cell_positions.iter().zip(&locals) {
-            for e in 0..81 {
-                mass[pos[e]] += m[e];
-                stiffness[pos[e]] += k[e];
+        for (ci, (pos, (m, k, d))) in space.cell_positions.iter().zip(&locals).enumerate() {
+            let r = space.reference(ci);
+            for a in 0..r.n_nodes {
+                for b in 0..r.n_nodes {
+                    let e = a * NN + b;
+                    mass[pos[e]] += m[e];
+                    stiffness[pos[e]] += k[e];
+                }
             }
-            // Pressure rows are the vertex nodes, local 0..4.
-            for e in 0..36 {
-                for c in 0..2 {
-                    div[c][pos[e]] += d[c][e];
+            // Pressure rows are the vertex nodes, the first local nodes.
+            for a in 0..r.n_pressure {
+                for b in 0..r.n_nodes {
+                    let e = a * NN + b;
+                    for c in 0..2 {
+                        div[c][pos[e]] += d[c][e];
+                    }
                 }
             }
         }
@@ -438,6 +455,8 @@ impl FluidSolver {
             temperature_prescribed,
             out_velocity: Vec::new(),
             out_temperature: Vec::new(),
+            momentum_lu: None,
+            saved_lu: None,
         };
         solver.refresh_outputs();
         Ok(solver)
@@ -482,8 +501,8 @@ impl FluidSolver {
         out
     }
 
-    /// The Quad9 mesh whose nodes carry velocity and temperature (what the
-    /// coupling sees). Pressure lives on its cell vertices.
+    /// The Quad9/Tri6 mesh whose nodes carry velocity and temperature (what
+    /// the coupling sees). Pressure lives on its cell vertices.
     pub fn velocity_nodes(&self) -> &Mesh {
         &self.space.mesh
     }
@@ -563,20 +582,24 @@ impl FluidSolver {
         Ok(())
     }
 
-    /// Pressure interpolated to every node (bilinear inside each cell).
+    /// Pressure interpolated to every node (bilinear/linear inside each cell).
     pub fn pressure_at_nodes(&self) -> Vec<f64> {
         let s = &self.space;
         let mut out = vec![0.0; s.n_points()];
-        for (c, d) in s.cell_nodes.iter().zip(&s.cells) {
-            let pv: Vec<f64> = d[..4]
+        for (ci, (c, d)) in s.cell_nodes.iter().zip(&s.cells).enumerate() {
+            let nv = s.reference(ci).n_pressure;
+            let pv: Vec<f64> = d[..nv]
                 .iter()
                 .map(|&v| self.state.pressure[s.pressure_index[v]])
                 .collect();
-            for a in 0..4 {
+            // Vertices, then edge midpoints in the same order (Quad9 and Tri6).
+            for a in 0..nv {
                 out[c[a]] = pv[a];
-                out[c[4 + a]] = 0.5 * (pv[a] + pv[(a + 1) % 4]);
+                out[c[nv + a]] = 0.5 * (pv[a] + pv[(a + 1) % nv]);
             }
-            out[c[8]] = 0.25 * pv.iter().sum::<f64>();
+            if nv == 4 {
+                out[c[8]] = 0.25 * pv.iter().sum::<f64>();
+            }
         }
         out
     }
@@ -584,11 +607,13 @@ impl FluidSolver {
     /// Remember the current state (t_n) so a step can be solved again.
     pub fn checkpoint(&mut self) {
         self.saved = Some(self.state.clone());
+        self.saved_lu = self.momentum_lu.clone();
     }
 
     /// Go back to the last checkpoint.
     pub fn restore(&mut self) -> Result<(), FluidError> {
         self.state = self.saved.clone().ok_or(FluidError::NoCheckpoint)?;
+        self.momentum_lu = self.saved_lu.clone();
         self.refresh_outputs();
         Ok(())
     }
@@ -678,8 +703,9 @@ impl FluidSolver {
         let (c, xi) = s.locate(p)?;
         let u = s.interpolate(c, xi, &self.state.velocity, 2);
         let t = s.interpolate(c, xi, &self.state.temperature, 1)[0];
-        let psi = crate::space::q1_reference(xi);
-        let pr: f64 = (0..4)
+        let r = s.reference(c);
+        let psi = r.pressure_values(xi);
+        let pr: f64 = (0..r.n_pressure)
             .map(|a| psi[a] * self.state.pressure[s.pressure_index[s.cells[c][a]]])
             .sum();
         Some(Sample {
@@ -689,7 +715,7 @@ impl FluidSolver {
         })
     }
 
-    /// L2 norm of (u_h - u) over the domain (3x3 Gauss per cell).
+    /// L2 norm of (u_h - u) over the domain (the cells' quadrature rules).
     pub fn velocity_l2_error(&self, exact: impl Fn([f64; 2]) -> [f64; 2]) -> f64 {
         self.l2_error(|c, q, x| {
             let u = self.at_quadrature(c, q, &self.state.velocity, 2);
@@ -710,15 +736,14 @@ impl FluidSolver {
     pub fn pressure_l2_error(&self, exact: impl Fn([f64; 2]) -> f64) -> f64 {
         let s = &self.space;
         let ph = |c: usize, q: usize| -> f64 {
-            (0..4)
-                .map(|a| {
-                    s.reference.pshape[q][a] * self.state.pressure[s.pressure_index[s.cells[c][a]]]
-                })
+            let r = s.reference(c);
+            (0..r.n_pressure)
+                .map(|a| r.pshape[q][a] * self.state.pressure[s.pressure_index[s.cells[c][a]]])
                 .sum()
         };
         let mut mean = 0.0;
         for (c, g) in s.geometry.iter().enumerate() {
-            for q in 0..NQ {
+            for q in 0..s.reference(c).n_points {
                 mean += (ph(c, q) - exact(g.x[q])) * g.jxw[q];
             }
         }
@@ -729,9 +754,10 @@ impl FluidSolver {
     fn at_quadrature(&self, c: usize, q: usize, nodal: &[f64], stride: usize) -> [f64; 2] {
         let s = &self.space;
         let mut out = [0.0; 2];
-        for a in 0..9 {
+        let r = s.reference(c);
+        for a in 0..r.n_nodes {
             for (k, o) in out.iter_mut().enumerate().take(stride) {
-                *o += s.reference.shape[q][a] * nodal[s.cells[c][a] * stride + k];
+                *o += r.shape[q][a] * nodal[s.cells[c][a] * stride + k];
             }
         }
         out
@@ -741,7 +767,7 @@ impl FluidSolver {
         let s = &self.space;
         let mut sum = 0.0;
         for (c, g) in s.geometry.iter().enumerate() {
-            for q in 0..NQ {
+            for q in 0..s.reference(c).n_points {
                 sum += sq(c, q, g.x[q]) * g.jxw[q];
             }
         }
@@ -827,7 +853,16 @@ impl FluidSolver {
             .collect();
         // Prescribed values belong in the guess so the advecting field sees them.
         let g = self.fixed_values(&self.velocity_fixed, t_new);
-        let (velocity, pressure, iterations, residual) = self.solve_momentum(
+        // The momentum LU of the last solve is kept as the chord iteration's
+        // first approximate inverse: between steps the matrix changes only
+        // through the advecting velocity (and dt or the penalty, if those
+        // change), so most steps need no new factorisation.
+        let mut lu = if self.config.solver.reuse_factorisation {
+            self.momentum_lu.take()
+        } else {
+            None
+        };
+        let solved = self.solve_momentum(
             step,
             t_new,
             dt,
@@ -836,8 +871,11 @@ impl FluidSolver {
             &mut u_guess,
             &g,
             penalty,
+            &mut lu,
             &mut report,
-        )?;
+        );
+        self.momentum_lu = lu;
+        let (velocity, pressure, iterations, residual) = solved?;
         report.picard_iterations = iterations;
         report.momentum_residual = residual;
 
@@ -871,6 +909,7 @@ impl FluidSolver {
         u_guess: &mut [f64],
         g: &[f64],
         penalty: &PenaltyData,
+        lu: &mut Option<Arc<Factored>>,
         report: &mut StepReport,
     ) -> Result<(Vec<f64>, Vec<f64>, usize, f64), FluidError> {
         let s = &self.space;
@@ -922,8 +961,25 @@ impl FluidSolver {
         let tol = self.config.solver.nonlinear_tolerance;
         let max_it = self.config.solver.max_nonlinear_iterations;
         let mut first_residual = None;
-        let mut lu: Option<crate::system::Factored> = None;
+        // A factorisation carried over from an earlier step (or an earlier
+        // attempt at this one) is "stale": it is only an approximate inverse
+        // of this step's matrix, which the chord iteration tolerates; if a
+        // correction with it makes the residual grow, that correction is
+        // undone and the matrix factorised at the last good iterate.
+        let mut stale = lu.is_some();
+        let mut force_refactor = false;
         let mut previous_residual = f64::INFINITY;
+        let mut x_prev = x.clone();
+        // With a penalty the system mixes rows 1/eps apart in scale, and the
+        // residual norm (dominated by the penalty rows) can meet the
+        // tolerance while the LU's round-off still sits in the weak rows: a
+        // spurious ~1e-11 m/s divergence-carrying velocity in the channel of
+        // the Couette benchmark, which rho c v dT/dy (~1e9 there) turns into
+        // 2e-5 K. One more defect correction at the converged iterate (as
+        // for the energy) removes it: each row's residual is exact to its
+        // own scale.
+        let penalised = diag.iter().any(|&d| d > 0.0);
+        let mut refined = !penalised;
         let mut node_values = vec![0.0; base.len()];
         let sys = &self.momentum;
         for it in 0..=max_it {
@@ -953,7 +1009,7 @@ impl FluidSolver {
             }
             let first = *first_residual.get_or_insert(rn);
             if it > 0 {
-                if rn <= tol * bn {
+                if rn <= tol * bn && refined {
                     let velocity = (0..n).flat_map(|i| [x[i], x[n + i]]).collect();
                     let mut p = x[2 * n..].to_vec();
                     if self.pin_pressure {
@@ -970,6 +1026,18 @@ impl FluidSolver {
                     ));
                 }
             }
+            let converged = it > 0 && rn <= tol * bn;
+            if converged {
+                // The refinement step below: same factors, no refactoring.
+                refined = true;
+            }
+            if stale && rn > previous_residual && !converged {
+                x.copy_from_slice(&x_prev);
+                stale = false;
+                force_refactor = true;
+                previous_residual = f64::INFINITY;
+                continue;
+            }
             if it == max_it {
                 return Err(FluidError::NotConverged {
                     step,
@@ -983,19 +1051,31 @@ impl FluidSolver {
             // Chord iterations: keep the factorisation while the residual
             // falls fast enough; the defect correction below converges to
             // the Picard fixed point with any reasonable approximate inverse.
-            if lu.is_none() || rn > self.config.solver.refactor_ratio * previous_residual {
+            if lu.is_none()
+                || force_refactor
+                || (!converged && rn > self.config.solver.refactor_ratio * previous_residual)
+            {
                 let t1 = Instant::now();
-                lu = Some(sys.factor(&values).map_err(|reason| FluidError::Solve {
-                    step,
-                    time: t_new,
-                    field: "momentum",
-                    reason,
-                })?);
+                // Drop our reference first (the checkpoint may still hold the
+                // old factors; otherwise they are freed before the new ones
+                // are allocated).
+                *lu = None;
+                *lu = Some(Arc::new(sys.factor(&values).map_err(|reason| {
+                    FluidError::Solve {
+                        step,
+                        time: t_new,
+                        field: "momentum",
+                        reason,
+                    }
+                })?));
                 report.factor_seconds += t1.elapsed().as_secs_f64();
                 report.factorisations += 1;
+                stale = false;
+                force_refactor = false;
             }
             previous_residual = rn;
-            let lu = lu.as_ref().expect("factorised above");
+            x_prev.copy_from_slice(&x);
+            let factors = lu.as_ref().expect("factorised above");
             let t2 = Instant::now();
             // Defect correction x += A^-1 (b - A x) rather than x = A^-1 b:
             // the same Picard step, but the correction is small, so round-off
@@ -1003,7 +1083,7 @@ impl FluidSolver {
             // larger than the rest), which would otherwise pollute the
             // channel velocity (and, through rho c v dT/dy, the temperature).
             let mut delta = r;
-            lu.solve_in_place(&mut delta);
+            factors.solve_in_place(&mut delta);
             report.solve_seconds += t2.elapsed().as_secs_f64();
             if let Some(k) = delta.iter().position(|v| !v.is_finite()) {
                 let d = sys.free[k];
@@ -1020,27 +1100,29 @@ impl FluidSolver {
     /// advecting field (ux, uy) given per node.
     fn convection(&self, ux: &[f64], uy: &[f64]) -> Vec<f64> {
         let s = &self.space;
-        let r = &s.reference;
-        let locals: Vec<[f64; 81]> = s
+        let locals: Vec<[f64; NN * NN]> = s
             .cells
             .par_iter()
             .zip(&s.geometry)
-            .map(|(c, g)| {
-                let mut k = [0.0; 81];
-                for q in 0..NQ {
+            .enumerate()
+            .map(|(ci, (c, g))| {
+                let r = s.reference(ci);
+                let nn = r.n_nodes;
+                let mut k = [0.0; NN * NN];
+                for q in 0..r.n_points {
                     let (mut wx, mut wy) = (0.0, 0.0);
-                    for a in 0..9 {
+                    for a in 0..nn {
                         wx += r.shape[q][a] * ux[c[a]];
                         wy += r.shape[q][a] * uy[c[a]];
                     }
-                    let mut adv = [0.0; 9];
-                    for b in 0..9 {
+                    let mut adv = [0.0; NN];
+                    for b in 0..nn {
                         adv[b] = g.jxw[q] * (wx * g.grad[q][b][0] + wy * g.grad[q][b][1]);
                     }
-                    for a in 0..9 {
+                    for a in 0..nn {
                         let na = r.shape[q][a];
-                        for b in 0..9 {
-                            k[a * 9 + b] += na * adv[b];
+                        for b in 0..nn {
+                            k[a * NN + b] += na * adv[b];
                         }
                     }
                 }
@@ -1048,9 +1130,12 @@ impl FluidSolver {
             })
             .collect();
         let mut out = vec![0.0; s.pattern.nnz()];
-        for (pos, k) in s.cell_positions.iter().zip(&locals) {
-            for e in 0..81 {
-                out[pos[e]] += k[e];
+        for (ci, (pos, k)) in s.cell_positions.iter().zip(&locals).enumerate() {
+            let nn = s.reference(ci).n_nodes;
+            for a in 0..nn {
+                for b in 0..nn {
+                    out[pos[a * NN + b]] += k[a * NN + b];
+                }
             }
         }
         out
@@ -1058,11 +1143,11 @@ impl FluidSolver {
 
     fn remove_mean_pressure(&self, p: &mut [f64]) {
         let s = &self.space;
-        let r = &s.reference;
         let mut integral = 0.0;
-        for (c, g) in s.cells.iter().zip(&s.geometry) {
-            for q in 0..NQ {
-                let v: f64 = (0..4)
+        for (ci, (c, g)) in s.cells.iter().zip(&s.geometry).enumerate() {
+            let r = s.reference(ci);
+            for q in 0..r.n_points {
+                let v: f64 = (0..r.n_pressure)
                     .map(|a| r.pshape[q][a] * p[s.pressure_index[c[a]]])
                     .sum();
                 integral += v * g.jxw[q];
@@ -1084,7 +1169,6 @@ impl FluidSolver {
         penalty: &PenaltyData,
     ) -> Result<Vec<f64>, FluidError> {
         let s = &self.space;
-        let r = &s.reference;
         let n = s.n_dofs;
         let mat = &self.config.material;
         let rc = mat.density * mat.specific_heat;
@@ -1095,17 +1179,20 @@ impl FluidSolver {
         let m = a0 / dt;
         let supg = self.config.solver.supg;
         let dissipation = self.config.solver.viscous_dissipation;
-        let locals: Vec<([f64; 81], [f64; 9])> = s
+        let locals: Vec<([f64; NN * NN], [f64; NN])> = s
             .cells
             .par_iter()
             .zip(&s.geometry)
-            .map(|(c, g)| {
-                let mut k = [0.0; 81];
-                let mut f = [0.0; 9];
-                for q in 0..NQ {
+            .enumerate()
+            .map(|(ci, (c, g))| {
+                let r = s.reference(ci);
+                let nn = r.n_nodes;
+                let mut k = [0.0; NN * NN];
+                let mut f = [0.0; NN];
+                for q in 0..r.n_points {
                     let (mut wx, mut wy, mut hq) = (0.0, 0.0, 0.0);
                     let mut grad_u = [[0.0; 2]; 2];
-                    for a in 0..9 {
+                    for a in 0..nn {
                         let na = r.shape[q][a];
                         let (ua, va) = (velocity[2 * c[a]], velocity[2 * c[a] + 1]);
                         wx += na * ua;
@@ -1128,7 +1215,7 @@ impl FluidSolver {
                     };
                     let speed = (wx * wx + wy * wy).sqrt();
                     let tau = if supg && speed > 0.0 {
-                        // Q2: half the cell length along the flow.
+                        // Second order: half the cell length along the flow.
                         let h = 0.5 * g.length_along([wx / speed, wy / speed]);
                         let diff = 4.0 * kappa / (h * h);
                         1.0 / ((2.0 * m).powi(2) + (2.0 * speed / h).powi(2) + 9.0 * diff * diff)
@@ -1137,24 +1224,24 @@ impl FluidSolver {
                         0.0
                     };
                     let jxw = g.jxw[q];
-                    let mut op = [0.0; 9];
-                    for b in 0..9 {
+                    let mut op = [0.0; NN];
+                    for b in 0..nn {
                         let gb = g.grad[q][b];
                         // rho c (m N_b + w . grad N_b) - k lap N_b
                         op[b] = rc * (m * r.shape[q][b] + wx * gb[0] + wy * gb[1])
                             - k_cond * g.lap[q][b];
                     }
                     let load = rc * hq + source;
-                    for a in 0..9 {
+                    for a in 0..nn {
                         let na = r.shape[q][a];
                         let ga = g.grad[q][a];
                         let sa = tau * (wx * ga[0] + wy * ga[1]);
                         f[a] += jxw * (na + sa) * load;
-                        for b in 0..9 {
+                        for b in 0..nn {
                             let gb = g.grad[q][b];
                             let galerkin = na * rc * (m * r.shape[q][b] + wx * gb[0] + wy * gb[1])
                                 + k_cond * (ga[0] * gb[0] + ga[1] * gb[1]);
-                            k[a * 9 + b] += jxw * (galerkin + sa * op[b]);
+                            k[a * NN + b] += jxw * (galerkin + sa * op[b]);
                         }
                     }
                 }
@@ -1163,11 +1250,18 @@ impl FluidSolver {
             .collect();
         let mut values = vec![0.0; s.pattern.nnz()];
         let mut b = vec![0.0; n];
-        for ((pos, c), (k, f)) in s.cell_positions.iter().zip(&s.cells).zip(&locals) {
-            for e in 0..81 {
-                values[pos[e]] += k[e];
-            }
-            for a in 0..9 {
+        for (ci, ((pos, c), (k, f))) in s
+            .cell_positions
+            .iter()
+            .zip(&s.cells)
+            .zip(&locals)
+            .enumerate()
+        {
+            let nn = s.reference(ci).n_nodes;
+            for a in 0..nn {
+                for bb in 0..nn {
+                    values[pos[a * NN + bb]] += k[a * NN + bb];
+                }
                 b[c[a]] += f[a];
             }
         }

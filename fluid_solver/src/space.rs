@@ -1,31 +1,39 @@
-//! The Taylor-Hood Q2/Q1 discretisation: velocity and temperature on the
-//! Quad9 nodes, pressure on the vertices, the node-graph sparsity pattern
-//! and precomputed geometry at the quadrature points of every cell.
+//! The Taylor-Hood discretisation, Q2/Q1 on quadrilaterals and P2/P1 on
+//! triangles (mixed meshes too: both pairs are conforming across a shared
+//! edge): velocity and temperature on the second-order nodes, pressure on
+//! the vertices, the node-graph sparsity pattern and precomputed geometry at
+//! the quadrature points of every cell.
+//!
+//! Per-cell arrays are sized for the largest element (Quad9: 9 nodes, 4
+//! vertices, 9 points); a Tri6 cell uses the first 6 / 3 / 7 entries.
 
 use rayon::prelude::*;
 use tfsi_mesh::{CellKind, Mesh};
 
 use crate::FluidError;
 
-/// Gauss points per direction (3x3 is exact for the Q2 mass matrix and the
-/// Q2 x Q2 x grad-Q2 convection term on parallelograms).
-pub const NQ1: usize = 3;
-/// Quadrature points per cell.
-pub const NQ: usize = NQ1 * NQ1;
+/// Most velocity nodes of a cell (Quad9).
+pub const NN: usize = 9;
+/// Most quadrature points of a cell (3x3 Gauss on quads; 7 on triangles).
+pub const NQ: usize = 9;
+/// Most pressure nodes (vertices) of a cell.
+pub const NP: usize = 4;
 
 /// Geometry of one cell at its quadrature points.
 #[derive(Debug, Clone)]
 pub struct CellGeometry {
     /// Quadrature weight times Jacobian determinant.
     pub jxw: [f64; NQ],
-    /// Physical gradients of the nine Q2 functions, `[q][a]`.
-    pub grad: [[[f64; 2]; 9]; NQ],
-    /// Physical Laplacians of the Q2 functions, `[q][a]` (the map's own
-    /// second derivatives are neglected: exact on parallelograms).
-    pub lap: [[f64; 9]; NQ],
+    /// Physical gradients of the second-order functions, `[q][a]`.
+    pub grad: [[[f64; 2]; NN]; NQ],
+    /// Physical Laplacians of the second-order functions, `[q][a]` (the
+    /// map's own second derivatives are neglected: exact on parallelograms
+    /// and straight-sided triangles).
+    pub lap: [[f64; NN]; NQ],
     /// Physical coordinates of the quadrature points.
     pub x: [[f64; 2]; NQ],
-    /// Inverse Jacobian at the cell centre (row k = d xi_k / d x), for the
+    /// Inverse Jacobian at the cell centre (row k = d xi_k / d x), scaled to
+    /// a reference cell 2 wide (triangles: twice the inverse), for the
     /// element length along the flow direction.
     pub jinv_centre: [[f64; 2]; 2],
 }
@@ -72,15 +80,25 @@ impl Pattern {
     }
 }
 
-/// Reference values of the Q2 and Q1 bases at the quadrature points.
+/// One Taylor-Hood element on its reference cell: the second-order basis
+/// (velocity, temperature) and the first-order one (pressure) at the
+/// quadrature points.
 #[derive(Debug, Clone)]
 pub struct Reference {
+    /// Quad9 or Tri6.
+    pub kind: CellKind,
+    /// Velocity nodes (9 or 6).
+    pub n_nodes: usize,
+    /// Pressure nodes = vertices (4 or 3).
+    pub n_pressure: usize,
+    /// Quadrature points (9 or 7).
+    pub n_points: usize,
     pub points: [[f64; 2]; NQ],
     pub weights: [f64; NQ],
-    /// Q2 values `[q][a]`.
-    pub shape: [[f64; 9]; NQ],
-    /// Q1 (pressure) values `[q][a]`.
-    pub pshape: [[f64; 4]; NQ],
+    /// Second-order values `[q][a]`.
+    pub shape: [[f64; NN]; NQ],
+    /// First-order (pressure) values `[q][a]`.
+    pub pshape: [[f64; NP]; NQ],
 }
 
 /// 1D quadratic Lagrange functions on [-1, 1] with nodes -1, 0, 1, selected
@@ -95,12 +113,16 @@ fn lagrange_1d(s: f64, x: f64) -> (f64, f64, f64) {
     }
 }
 
+/// Values, reference gradients and reference Hessians
+/// (d2/dxi2, d2/dxi deta, d2/deta2) of a second-order basis.
+pub type SecondOrder = ([f64; NN], [[f64; 2]; NN], [[f64; 3]; NN]);
+
 /// Q2 values, reference gradients and reference Hessians in Gmsh Quad9 order.
-pub fn q2_reference(xi: [f64; 2]) -> ([f64; 9], [[f64; 2]; 9], [[f64; 3]; 9]) {
+pub fn q2_reference(xi: [f64; 2]) -> SecondOrder {
     let nodes = CellKind::Quad9.reference_nodes();
-    let mut n = [0.0; 9];
-    let mut g = [[0.0; 2]; 9];
-    let mut h = [[0.0; 3]; 9];
+    let mut n = [0.0; NN];
+    let mut g = [[0.0; 2]; NN];
+    let mut h = [[0.0; 3]; NN];
     for a in 0..9 {
         let (lx, dx, ddx) = lagrange_1d(nodes[a][0], xi[0]);
         let (ly, dy, ddy) = lagrange_1d(nodes[a][1], xi[1]);
@@ -113,23 +135,98 @@ pub fn q2_reference(xi: [f64; 2]) -> ([f64; 9], [[f64; 2]; 9], [[f64; 3]; 9]) {
 }
 
 /// Q1 values in Quad4 order (the first four Quad9 nodes).
-pub fn q1_reference(xi: [f64; 2]) -> [f64; 4] {
+pub fn q1_reference(xi: [f64; 2]) -> [f64; NP] {
     const S: [[f64; 2]; 4] = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
-    let mut n = [0.0; 4];
+    let mut n = [0.0; NP];
     for (a, s) in S.iter().enumerate() {
         n[a] = 0.25 * (1.0 + s[0] * xi[0]) * (1.0 + s[1] * xi[1]);
     }
     n
 }
 
+/// Barycentric coordinates of the reference triangle (0,0), (1,0), (0,1)
+/// and their (constant) reference gradients.
+fn barycentric(xi: [f64; 2]) -> ([f64; 3], [[f64; 2]; 3]) {
+    (
+        [1.0 - xi[0] - xi[1], xi[0], xi[1]],
+        [[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]],
+    )
+}
+
+/// P2 values, reference gradients and reference Hessians in Gmsh Tri6 order
+/// (vertices, then edges 01, 12, 20); entries 6.. are zero.
+pub fn p2_reference(xi: [f64; 2]) -> SecondOrder {
+    let (l, dl) = barycentric(xi);
+    let mut n = [0.0; NN];
+    let mut g = [[0.0; 2]; NN];
+    let mut h = [[0.0; 3]; NN];
+    // d2(f g) = df dg^T + dg df^T for the linear barycentric functions.
+    let hess = |a: usize, b: usize| {
+        [
+            dl[a][0] * dl[b][0] + dl[b][0] * dl[a][0],
+            dl[a][0] * dl[b][1] + dl[b][0] * dl[a][1],
+            dl[a][1] * dl[b][1] + dl[b][1] * dl[a][1],
+        ]
+    };
+    for i in 0..3 {
+        // l (2 l - 1)
+        n[i] = l[i] * (2.0 * l[i] - 1.0);
+        let f = 4.0 * l[i] - 1.0;
+        g[i] = [f * dl[i][0], f * dl[i][1]];
+        h[i] = hess(i, i).map(|v| 2.0 * v);
+    }
+    for (k, (a, b)) in [(0, 1), (1, 2), (2, 0)].into_iter().enumerate() {
+        n[3 + k] = 4.0 * l[a] * l[b];
+        g[3 + k] = [
+            4.0 * (dl[a][0] * l[b] + l[a] * dl[b][0]),
+            4.0 * (dl[a][1] * l[b] + l[a] * dl[b][1]),
+        ];
+        h[3 + k] = hess(a, b).map(|v| 4.0 * v);
+    }
+    (n, g, h)
+}
+
+/// P1 values in Tri3 order (the first three Tri6 nodes).
+pub fn p1_reference(xi: [f64; 2]) -> [f64; NP] {
+    let (l, _) = barycentric(xi);
+    [l[0], l[1], l[2], 0.0]
+}
+
+/// The symmetric 7-point rule of degree 5 on the reference triangle
+/// (Radon): exact for the P2 mass matrix (degree 4) and the P2 x P2 x
+/// grad-P2 convection term (degree 5) on straight-sided triangles.
+fn triangle7() -> ([[f64; 2]; 7], [f64; 7]) {
+    let r = 15.0f64.sqrt();
+    let (a1, b1) = ((6.0 - r) / 21.0, (9.0 + 2.0 * r) / 21.0);
+    let (a2, b2) = ((6.0 + r) / 21.0, (9.0 - 2.0 * r) / 21.0);
+    let (w1, w2) = ((155.0 - r) / 2400.0, (155.0 + r) / 2400.0);
+    (
+        [
+            [1.0 / 3.0, 1.0 / 3.0],
+            [a1, a1],
+            [b1, a1],
+            [a1, b1],
+            [a2, a2],
+            [b2, a2],
+            [a2, b2],
+        ],
+        [9.0 / 80.0, w1, w1, w1, w2, w2, w2],
+    )
+}
+
 impl Reference {
-    pub fn new() -> Self {
+    /// Q2/Q1 on the quadrilateral [-1, 1]^2 with 3x3 Gauss points.
+    pub fn quad() -> Self {
         let (x, w) = gauss3();
         let mut r = Reference {
+            kind: CellKind::Quad9,
+            n_nodes: 9,
+            n_pressure: 4,
+            n_points: NQ1 * NQ1,
             points: [[0.0; 2]; NQ],
             weights: [0.0; NQ],
-            shape: [[0.0; 9]; NQ],
-            pshape: [[0.0; 4]; NQ],
+            shape: [[0.0; NN]; NQ],
+            pshape: [[0.0; NP]; NQ],
         };
         for j in 0..NQ1 {
             for i in 0..NQ1 {
@@ -142,32 +239,89 @@ impl Reference {
         }
         r
     }
-}
 
-impl Default for Reference {
-    fn default() -> Self {
-        Self::new()
+    /// P2/P1 on the reference triangle with the 7-point rule.
+    pub fn triangle() -> Self {
+        let (x, w) = triangle7();
+        let mut r = Reference {
+            kind: CellKind::Tri6,
+            n_nodes: 6,
+            n_pressure: 3,
+            n_points: 7,
+            points: [[0.0; 2]; NQ],
+            weights: [0.0; NQ],
+            shape: [[0.0; NN]; NQ],
+            pshape: [[0.0; NP]; NQ],
+        };
+        for q in 0..7 {
+            r.points[q] = x[q];
+            r.weights[q] = w[q];
+            r.shape[q] = p2_reference(x[q]).0;
+            r.pshape[q] = p1_reference(x[q]);
+        }
+        r
+    }
+
+    /// Second-order values, gradients and Hessians at reference point `xi`.
+    pub fn values(&self, xi: [f64; 2]) -> SecondOrder {
+        match self.kind {
+            CellKind::Tri6 => p2_reference(xi),
+            _ => q2_reference(xi),
+        }
+    }
+
+    /// Pressure values at reference point `xi`.
+    pub fn pressure_values(&self, xi: [f64; 2]) -> [f64; NP] {
+        match self.kind {
+            CellKind::Tri6 => p1_reference(xi),
+            _ => q1_reference(xi),
+        }
+    }
+
+    /// Centre of the reference cell.
+    pub fn centre(&self) -> [f64; 2] {
+        match self.kind {
+            CellKind::Tri6 => [1.0 / 3.0, 1.0 / 3.0],
+            _ => [0.0, 0.0],
+        }
+    }
+
+    /// Width of the reference cell along its axes (2 for [-1, 1]^2, 1 for
+    /// the unit triangle).
+    pub fn width(&self) -> f64 {
+        match self.kind {
+            CellKind::Tri6 => 1.0,
+            _ => 2.0,
+        }
     }
 }
+
+/// Gauss points per direction on quads (3x3 is exact for the Q2 mass
+/// matrix and the Q2 x Q2 x grad-Q2 convection term on parallelograms).
+const NQ1: usize = 3;
 
 fn gauss3() -> ([f64; 3], [f64; 3]) {
     let a = (3.0f64 / 5.0).sqrt();
     ([-a, 0.0, a], [5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0])
 }
 
-/// The discrete spaces on one quadrilateral mesh.
+/// The discrete spaces on one mesh of quadrilaterals and/or triangles.
 ///
-/// Unknowns live on "dofs": the Quad9 nodes, with the nodes of a periodic
-/// boundary merged into their images on the opposite boundary. Without
-/// periodicity dof i is node i.
+/// Unknowns live on "dofs": the second-order nodes, with the nodes of a
+/// periodic boundary merged into their images on the opposite boundary.
+/// Without periodicity dof i is node i.
 #[derive(Debug, Clone)]
 pub struct Space {
-    /// The Quad9 mesh whose nodes carry velocity and temperature.
+    /// The second-order (Quad9/Tri6) mesh whose nodes carry velocity and
+    /// temperature.
     pub mesh: Mesh,
-    /// Mesh nodes of each cell (geometry).
-    pub cell_nodes: Vec<[usize; 9]>,
+    /// Mesh nodes of each cell (geometry); entries past the element's node
+    /// count are unused.
+    pub cell_nodes: Vec<[usize; NN]>,
     /// Dofs of each cell (unknowns).
-    pub cells: Vec<[usize; 9]>,
+    pub cells: Vec<[usize; NN]>,
+    /// Element of each cell: index into `references` (0 quad, 1 triangle).
+    pub cell_element: Vec<u8>,
     /// Number of velocity/temperature dofs (per component).
     pub n_dofs: usize,
     /// Dof of each mesh node.
@@ -179,22 +333,29 @@ pub struct Space {
     /// The dof of each pressure unknown.
     pub pressure_nodes: Vec<usize>,
     pub pattern: Pattern,
-    /// Pattern position of (row `cells[c][a]`, column `cells[c][b]`) at `[c][a * 9 + b]`.
-    pub cell_positions: Vec<[usize; 81]>,
+    /// Pattern position of (row `cells[c][a]`, column `cells[c][b]`) at `[c][a * NN + b]`.
+    pub cell_positions: Vec<[usize; NN * NN]>,
     /// Position of the transposed entry.
     pub transpose: Vec<usize>,
     pub geometry: Vec<CellGeometry>,
-    pub reference: Reference,
-    /// Integral of each dof's Q2 basis function over the domain (> 0 on Q2).
+    /// The quadrilateral (Q2/Q1) and triangular (P2/P1) elements.
+    pub references: [Reference; 2],
+    /// Integral of each dof's second-order basis function over the domain
+    /// (> 0 for Q2; a P2 vertex function integrates to zero on a triangle,
+    /// so on triangle meshes vertex dofs have zero integral).
     pub node_integral: Vec<f64>,
-    /// Integral over the domain of each mesh node's basis function (the two
-    /// halves of a periodic dof counted separately).
+    /// Lumping measure of each mesh node (the two halves of a periodic dof
+    /// counted separately), > 0: on quads the integral of the Q2 function,
+    /// on triangles that of the hat function of the node on the four
+    /// sub-triangles of its Tri6 cells (P2 vertex functions integrate to
+    /// zero there). The penalty weights of a full solid equal it.
     pub point_integral: Vec<f64>,
 }
 
 impl Space {
-    /// Build from a mesh of Quad4 or Quad9 cells; `periodic` = (master,
-    /// slave) boundary names whose nodes are identified by a translation.
+    /// Build from a mesh of Quad4/Quad9 and/or Tri3/Tri6 cells; `periodic`
+    /// = (master, slave) boundary names whose nodes are identified by a
+    /// translation.
     pub fn new(mesh: &Mesh, periodic: Option<(&str, &str)>) -> Result<Space, FluidError> {
         if mesh.dim != 2 {
             return Err(FluidError::UnsupportedMesh(format!(
@@ -203,10 +364,13 @@ impl Space {
             )));
         }
         for b in &mesh.cells {
-            if !matches!(b.kind, CellKind::Quad4 | CellKind::Quad9) {
+            if !matches!(
+                b.kind,
+                CellKind::Quad4 | CellKind::Quad9 | CellKind::Tri3 | CellKind::Tri6
+            ) {
                 return Err(FluidError::UnsupportedMesh(format!(
-                    "{} cells are not supported: the Taylor-Hood Q2/Q1 pair needs quadrilaterals \
-                     (generate the grid with shape = \"quad\" or recombine it in Gmsh)",
+                    "{} cells are not supported: the Taylor-Hood pairs are Q2/Q1 on \
+                     quadrilaterals and P2/P1 on triangles",
                     b.kind.name()
                 )));
             }
@@ -215,12 +379,32 @@ impl Space {
             return Err(FluidError::UnsupportedMesh("the mesh has no cells".into()));
         }
         let quadratic = mesh.to_quadratic()?;
-        let cell_nodes: Vec<[usize; 9]> = quadratic
-            .cells
-            .iter()
-            .flat_map(|b| b.connectivity.chunks_exact(9))
-            .map(|c| c.try_into().expect("Quad9 cells have nine nodes"))
-            .collect();
+        let references = [Reference::quad(), Reference::triangle()];
+        let mut cell_nodes: Vec<[usize; NN]> = Vec::with_capacity(quadratic.n_cells());
+        let mut cell_element: Vec<u8> = Vec::with_capacity(quadratic.n_cells());
+        for b in &quadratic.cells {
+            let (e, nn) = match b.kind {
+                CellKind::Quad9 => (0u8, 9),
+                CellKind::Tri6 => (1u8, 6),
+                k => {
+                    return Err(FluidError::UnsupportedMesh(format!(
+                        "{} cells after the second-order upgrade (expected quad9 or tri6)",
+                        k.name()
+                    )))
+                }
+            };
+            for c in b.connectivity.chunks_exact(nn) {
+                let mut nodes = [0usize; NN];
+                nodes[..nn].copy_from_slice(c);
+                // Unused slots repeat the first node so that index maps stay
+                // in range; no loop reads past the element's node count.
+                for v in nodes.iter_mut().skip(nn) {
+                    *v = c[0];
+                }
+                cell_nodes.push(nodes);
+                cell_element.push(e);
+            }
+        }
         let n_points = quadratic.n_points();
 
         // Periodic images: slave node -> master node, then compact numbering.
@@ -241,15 +425,15 @@ impl Space {
             dof_of_node[i] = dof_of_node[root];
         }
         let n_dofs = node_of_dof.len();
-        let cells: Vec<[usize; 9]> = cell_nodes
+        let cells: Vec<[usize; NN]> = cell_nodes
             .iter()
             .map(|c| c.map(|v| dof_of_node[v]))
             .collect();
 
         // Pressure on the vertices, numbered in dof order.
         let mut is_vertex = vec![false; n_dofs];
-        for c in &cells {
-            for &v in &c[..4] {
+        for (c, &e) in cells.iter().zip(&cell_element) {
+            for &v in &c[..references[e as usize].n_pressure] {
                 is_vertex[v] = true;
             }
         }
@@ -262,14 +446,19 @@ impl Space {
             }
         }
 
-        let pattern = build_pattern(n_dofs, &cells);
-        let cell_positions: Vec<[usize; 81]> = cells
+        let sizes: Vec<usize> = cell_element
+            .iter()
+            .map(|&e| references[e as usize].n_nodes)
+            .collect();
+        let pattern = build_pattern(n_dofs, &cells, &sizes);
+        let cell_positions: Vec<[usize; NN * NN]> = cells
             .par_iter()
-            .map(|c| {
-                let mut p = [0usize; 81];
-                for a in 0..9 {
-                    for b in 0..9 {
-                        p[a * 9 + b] = pattern
+            .zip(&sizes)
+            .map(|(c, &nn)| {
+                let mut p = [0usize; NN * NN];
+                for a in 0..nn {
+                    for b in 0..nn {
+                        p[a * NN + b] = pattern
                             .position(c[a], c[b])
                             .expect("nodes of one cell are neighbours in the pattern");
                     }
@@ -287,37 +476,50 @@ impl Space {
             }
         }
 
-        let reference = Reference::new();
         let geometry: Vec<Result<CellGeometry, FluidError>> = cell_nodes
             .par_iter()
+            .zip(&cell_element)
             .enumerate()
-            .map(|(ci, c)| {
-                let coords: Vec<[f64; 2]> = c
+            .map(|(ci, (c, &e))| {
+                let r = &references[e as usize];
+                let coords: Vec<[f64; 2]> = c[..r.n_nodes]
                     .iter()
                     .map(|&n| [quadratic.points[n][0], quadratic.points[n][1]])
                     .collect();
-                cell_geometry(ci, &coords, &reference)
+                cell_geometry(ci, &coords, r)
             })
             .collect();
         let geometry: Vec<CellGeometry> = geometry.into_iter().collect::<Result<_, _>>()?;
 
         let mut point_integral = vec![0.0; n_points];
-        for (c, g) in cell_nodes.iter().zip(&geometry) {
-            for q in 0..NQ {
-                for a in 0..9 {
-                    point_integral[c[a]] += reference.shape[q][a] * g.jxw[q];
+        let mut node_integral = vec![0.0; n_dofs];
+        for ((c, g), &e) in cell_nodes.iter().zip(&geometry).zip(&cell_element) {
+            let r = &references[e as usize];
+            let mut area = 0.0;
+            for q in 0..r.n_points {
+                area += g.jxw[q];
+                for a in 0..r.n_nodes {
+                    node_integral[dof_of_node[c[a]]] += r.shape[q][a] * g.jxw[q];
+                    if r.kind == CellKind::Quad9 {
+                        point_integral[c[a]] += r.shape[q][a] * g.jxw[q];
+                    }
                 }
             }
-        }
-        let mut node_integral = vec![0.0; n_dofs];
-        for (i, w) in point_integral.iter().enumerate() {
-            node_integral[dof_of_node[i]] += w;
+            if r.kind == CellKind::Tri6 {
+                // Hat functions of the four sub-triangles: a vertex lies in
+                // one (area/4 * 1/3), an edge node in three.
+                for a in 0..3 {
+                    point_integral[c[a]] += area / 12.0;
+                    point_integral[c[3 + a]] += area / 4.0;
+                }
+            }
         }
 
         Ok(Space {
             mesh: quadratic,
             cell_nodes,
             cells,
+            cell_element,
             n_dofs,
             dof_of_node,
             node_of_dof,
@@ -327,10 +529,21 @@ impl Space {
             cell_positions,
             transpose,
             geometry,
-            reference,
+            references,
             node_integral,
             point_integral,
         })
+    }
+
+    /// The element of cell `c`.
+    #[inline]
+    pub fn reference(&self, c: usize) -> &Reference {
+        &self.references[self.cell_element[c] as usize]
+    }
+
+    /// Whether any cell is a triangle.
+    pub fn has_triangles(&self) -> bool {
+        self.cell_element.contains(&1)
     }
 
     pub fn n_points(&self) -> usize {
@@ -358,9 +571,10 @@ impl Space {
 
     /// Interpolate a field from `nodal` values at reference point `xi` of cell `c`.
     pub fn interpolate(&self, c: usize, xi: [f64; 2], nodal: &[f64], stride: usize) -> Vec<f64> {
-        let (n, _, _) = q2_reference(xi);
+        let r = self.reference(c);
+        let (n, _, _) = r.values(xi);
         let mut out = vec![0.0; stride];
-        for a in 0..9 {
+        for a in 0..r.n_nodes {
             for (k, o) in out.iter_mut().enumerate() {
                 *o += n[a] * nodal[self.cells[c][a] * stride + k];
             }
@@ -368,12 +582,14 @@ impl Space {
         out
     }
 
-    /// Find the cell containing `p` and the reference coordinates there.
+    /// Find the cell containing `p` and the reference coordinates there
+    /// (cell edges are taken as straight).
     pub fn locate(&self, p: [f64; 2]) -> Option<(usize, [f64; 2])> {
         let pts = &self.mesh.points;
         for (ci, c) in self.cell_nodes.iter().enumerate() {
+            let nv = self.reference(ci).n_pressure;
             let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-            for &v in &c[..4] {
+            for &v in &c[..nv] {
                 for d in 0..2 {
                     lo[d] = lo[d].min(pts[v][d]);
                     hi[d] = hi[d].max(pts[v][d]);
@@ -384,8 +600,28 @@ impl Space {
             {
                 continue;
             }
-            // Newton on the bilinear map of the vertices (edges are straight).
-            let v: Vec<[f64; 2]> = c[..4].iter().map(|&n| [pts[n][0], pts[n][1]]).collect();
+            let v: Vec<[f64; 2]> = c[..nv].iter().map(|&n| [pts[n][0], pts[n][1]]).collect();
+            if nv == 3 {
+                // Affine map: solve for the barycentric coordinates.
+                let j = [
+                    [v[1][0] - v[0][0], v[2][0] - v[0][0]],
+                    [v[1][1] - v[0][1], v[2][1] - v[0][1]],
+                ];
+                let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+                let r = [p[0] - v[0][0], p[1] - v[0][1]];
+                let xi = [
+                    (j[1][1] * r[0] - j[0][1] * r[1]) / det,
+                    (-j[1][0] * r[0] + j[0][0] * r[1]) / det,
+                ];
+                let e = 1e-9;
+                if xi[0] >= -e && xi[1] >= -e && xi[0] + xi[1] <= 1.0 + e {
+                    let x0 = xi[0].clamp(0.0, 1.0);
+                    let x1 = xi[1].clamp(0.0, 1.0 - x0);
+                    return Some((ci, [x0, x1]));
+                }
+                continue;
+            }
+            // Newton on the bilinear map of the vertices.
             let mut xi = [0.0f64; 2];
             for _ in 0..30 {
                 let n = q1_reference(xi);
@@ -473,11 +709,11 @@ fn periodic_images(
     Ok(())
 }
 
-fn build_pattern(n: usize, cells: &[[usize; 9]]) -> Pattern {
+fn build_pattern(n: usize, cells: &[[usize; NN]], sizes: &[usize]) -> Pattern {
     // Cells around each node, then the union of their nodes per column.
     let mut count = vec![0usize; n + 1];
-    for c in cells {
-        for &v in c {
+    for (c, &nn) in cells.iter().zip(sizes) {
+        for &v in &c[..nn] {
             count[v + 1] += 1;
         }
     }
@@ -486,8 +722,8 @@ fn build_pattern(n: usize, cells: &[[usize; 9]]) -> Pattern {
     }
     let mut node_cells = vec![0usize; count[n]];
     let mut fill = count.clone();
-    for (ci, c) in cells.iter().enumerate() {
-        for &v in c {
+    for (ci, (c, &nn)) in cells.iter().zip(sizes).enumerate() {
+        for &v in &c[..nn] {
             node_cells[fill[v]] = ci;
             fill[v] += 1;
         }
@@ -497,7 +733,7 @@ fn build_pattern(n: usize, cells: &[[usize; 9]]) -> Pattern {
         .map(|j| {
             let mut rows: Vec<usize> = node_cells[count[j]..count[j + 1]]
                 .iter()
-                .flat_map(|&ci| cells[ci].iter().copied())
+                .flat_map(|&ci| cells[ci][..sizes[ci]].iter().copied())
                 .collect();
             rows.sort_unstable();
             rows.dedup();
@@ -523,16 +759,17 @@ fn cell_geometry(
     coords: &[[f64; 2]],
     r: &Reference,
 ) -> Result<CellGeometry, FluidError> {
+    let nn = r.n_nodes;
     let mut g = CellGeometry {
         jxw: [0.0; NQ],
-        grad: [[[0.0; 2]; 9]; NQ],
-        lap: [[0.0; 9]; NQ],
+        grad: [[[0.0; 2]; NN]; NQ],
+        lap: [[0.0; NN]; NQ],
         x: [[0.0; 2]; NQ],
         jinv_centre: [[0.0; 2]; 2],
     };
-    let jacobian = |gref: &[[f64; 2]; 9]| {
+    let jacobian = |gref: &[[f64; 2]; NN]| {
         let mut j = [[0.0; 2]; 2];
-        for a in 0..9 {
+        for a in 0..nn {
             for d in 0..2 {
                 for k in 0..2 {
                     j[d][k] += coords[a][d] * gref[a][k];
@@ -547,8 +784,8 @@ fn cell_geometry(
         ];
         (det, inv)
     };
-    for q in 0..NQ {
-        let (n, gref, href) = q2_reference(r.points[q]);
+    for q in 0..r.n_points {
+        let (n, gref, href) = r.values(r.points[q]);
         let (det, inv) = jacobian(&gref);
         if det.is_nan() || det <= 0.0 {
             return Err(FluidError::BadCell {
@@ -558,7 +795,7 @@ fn cell_geometry(
         }
         g.jxw[q] = r.weights[q] * det;
         let mut x = [0.0; 2];
-        for a in 0..9 {
+        for a in 0..nn {
             x[0] += n[a] * coords[a][0];
             x[1] += n[a] * coords[a][1];
             let gr = gref[a];
@@ -580,14 +817,16 @@ fn cell_geometry(
         }
         g.x[q] = x;
     }
-    let (det, inv) = jacobian(&q2_reference([0.0, 0.0]).1);
+    let (det, inv) = jacobian(&r.values(r.centre()).1);
     if det.is_nan() || det <= 0.0 {
         return Err(FluidError::BadCell {
             cell,
             jacobian: det,
         });
     }
-    g.jinv_centre = inv;
+    // Scale to a reference cell 2 wide so `length_along` serves both kinds.
+    let scale = 2.0 / r.width();
+    g.jinv_centre = inv.map(|row| row.map(|v| v * scale));
     Ok(g)
 }
 
@@ -596,24 +835,20 @@ mod tests {
     use super::*;
     use tfsi_mesh::generate::{rectangle, Shape};
 
-    #[test]
-    fn integrals_gradients_and_laplacians_are_exact_on_quadratics() {
-        let mesh = rectangle([0.0, 0.0], [2.0, 1.0], 3, 2, Shape::Quad).unwrap();
-        let s = Space::new(&mesh, None).unwrap();
-        let total: f64 = s.node_integral.iter().sum();
-        assert!((total - 2.0).abs() < 1e-13);
-        assert!(s.node_integral.iter().all(|&w| w > 0.0));
-        // f = x^2 + 3xy: grad = (2x + 3y, 3x), laplacian = 2.
+    /// f = x^2 + 3xy: grad = (2x + 3y, 3x), laplacian = 2, reproduced
+    /// exactly by Q2 and P2 on straight cells.
+    fn check_quadratic_calculus(s: &Space) {
         let f: Vec<f64> = s
             .mesh
             .points
             .iter()
             .map(|p| p[0] * p[0] + 3.0 * p[0] * p[1])
             .collect();
-        for (c, g) in s.cells.iter().zip(&s.geometry) {
-            for q in 0..NQ {
+        for (ci, (c, g)) in s.cell_nodes.iter().zip(&s.geometry).enumerate() {
+            let r = s.reference(ci);
+            for q in 0..r.n_points {
                 let (mut gx, mut gy, mut lap) = (0.0, 0.0, 0.0);
-                for a in 0..9 {
+                for a in 0..r.n_nodes {
                     gx += g.grad[q][a][0] * f[c[a]];
                     gy += g.grad[q][a][1] * f[c[a]];
                     lap += g.lap[q][a] * f[c[a]];
@@ -621,19 +856,86 @@ mod tests {
                 let [x, y] = g.x[q];
                 assert!((gx - (2.0 * x + 3.0 * y)).abs() < 1e-12);
                 assert!((gy - 3.0 * x).abs() < 1e-12);
-                assert!((lap - 2.0).abs() < 1e-11);
+                assert!((lap - 2.0).abs() < 1e-10, "{lap}");
             }
         }
-        assert_eq!(s.n_pressure(), 4 * 3);
         let (c, xi) = s.locate([1.1, 0.3]).unwrap();
         let v = s.interpolate(c, xi, &f, 1)[0];
         assert!((v - (1.21 + 3.0 * 1.1 * 0.3)).abs() < 1e-12);
     }
 
     #[test]
-    fn triangles_are_rejected_with_the_reason() {
-        let mesh = rectangle([0.0, 0.0], [1.0, 1.0], 2, 2, Shape::Triangle).unwrap();
+    fn integrals_gradients_and_laplacians_are_exact_on_quadratics() {
+        let mesh = rectangle([0.0, 0.0], [2.0, 1.0], 3, 2, Shape::Quad).unwrap();
+        let s = Space::new(&mesh, None).unwrap();
+        let total: f64 = s.node_integral.iter().sum();
+        assert!((total - 2.0).abs() < 1e-13);
+        assert!(s.node_integral.iter().all(|&w| w > 0.0));
+        check_quadratic_calculus(&s);
+        assert_eq!(s.n_pressure(), 4 * 3);
+    }
+
+    #[test]
+    fn p2_on_triangles_integrates_and_differentiates_quadratics() {
+        let mesh = rectangle([0.0, 0.0], [2.0, 1.0], 3, 2, Shape::Triangle).unwrap();
+        let s = Space::new(&mesh, None).unwrap();
+        assert!(s.has_triangles());
+        // Consistent integrals: the area; P2 vertex functions integrate to
+        // zero on each triangle, edge functions to area / 3.
+        let total: f64 = s.node_integral.iter().sum();
+        assert!((total - 2.0).abs() < 1e-13);
+        for &v in &s.pressure_nodes {
+            assert!(s.node_integral[v].abs() < 1e-14, "{}", s.node_integral[v]);
+        }
+        // Lumping measure: positive, sums to the area.
+        assert!(s.point_integral.iter().all(|&w| w > 0.0));
+        let lumped: f64 = s.point_integral.iter().sum();
+        assert!((lumped - 2.0).abs() < 1e-13);
+        // The 7-point rule integrates x^4 y (degree 5) exactly: 2^5/5 * 1/2.
+        let mut m = 0.0;
+        for (ci, g) in s.geometry.iter().enumerate() {
+            for q in 0..s.reference(ci).n_points {
+                m += g.jxw[q] * g.x[q][0].powi(4) * g.x[q][1];
+            }
+        }
+        assert!((m - 32.0 / 10.0).abs() < 1e-12, "{m}");
+        check_quadratic_calculus(&s);
+        assert_eq!(s.n_pressure(), 4 * 3);
+    }
+
+    #[test]
+    fn mixed_triangles_and_quads_share_edge_nodes() {
+        // Left half quads, right half triangles: one conforming node set.
+        let q = rectangle([0.0, 0.0], [1.0, 1.0], 2, 2, Shape::Quad).unwrap();
+        let t = rectangle([0.0, 0.0], [1.0, 1.0], 2, 2, Shape::Triangle).unwrap();
+        let mut mesh = q.clone();
+        let mut quads = tfsi_mesh::CellBlock::new(CellKind::Quad4);
+        let mut tris = tfsi_mesh::CellBlock::new(CellKind::Tri3);
+        for (nodes, tag) in q.cells[0].iter() {
+            if tfsi_mesh::mesh::centroid(&q.points, nodes)[0] < 0.5 {
+                quads.push(nodes, tag);
+            }
+        }
+        for (nodes, tag) in t.cells[0].iter() {
+            if tfsi_mesh::mesh::centroid(&t.points, nodes)[0] > 0.5 {
+                tris.push(nodes, tag);
+            }
+        }
+        mesh.cells = vec![quads, tris];
+        let s = Space::new(&mesh, None).unwrap();
+        // 9 vertices, 12 grid-edge midpoints, 2 diagonal midpoints (the
+        // triangles), 2 quad centres.
+        assert_eq!(s.n_dofs, 9 + 12 + 2 + 2);
+        assert_eq!(s.n_pressure(), 9);
+        let total: f64 = s.node_integral.iter().sum();
+        assert!((total - 1.0).abs() < 1e-13);
+    }
+
+    #[test]
+    fn other_cells_are_rejected_with_the_reason() {
+        let mesh =
+            tfsi_mesh::generate::cuboid([0.0; 3], [1.0; 3], [1, 1, 1], Shape::Hexahedron).unwrap();
         let e = Space::new(&mesh, None).unwrap_err().to_string();
-        assert!(e.contains("tri3") && e.contains("quadrilaterals"), "{e}");
+        assert!(e.contains("2D"), "{e}");
     }
 }

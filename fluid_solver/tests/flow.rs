@@ -3,12 +3,23 @@
 mod common;
 use common::*;
 use tfsi_fluid::PenaltyData;
+use tfsi_mesh::generate::Shape;
 
 /// Plane Poiseuille flow, u = U 4y(H-y)/H^2, dp/dx = -8 mu U / H^2: in the
 /// Taylor-Hood space (quadratic velocity, linear pressure) the discrete
 /// solution is the exact one, so the error is round-off.
 #[test]
 fn poiseuille_parabola_and_pressure_drop() {
+    poiseuille(Shape::Quad);
+}
+
+/// The same on triangles: P2/P1 holds the parabola and the linear pressure.
+#[test]
+fn poiseuille_on_triangles_is_exact() {
+    poiseuille(Shape::Triangle);
+}
+
+fn poiseuille(shape: Shape) {
     let (l, h, u_max, mu) = (2.0, 0.5, 0.3, 0.01);
     let cfg = format!(
         r#"
@@ -25,7 +36,7 @@ fn poiseuille_parabola_and_pressure_drop() {
         outflow = true
         "#
     );
-    let mut f = solver(&cfg, [0.0, 0.0], [l, h], 8, 3);
+    let mut f = solver_on(&cfg, [0.0, 0.0], [l, h], 8, 3, shape);
     let r = f.advance(1.0, &PenaltyData::none(f.n_nodes())).unwrap();
     let exact = |x: [f64; 2]| [u_max * 4.0 * x[1] * (h - x[1]) / (h * h), 0.0];
     let err = f.velocity_l2_error(exact);
@@ -43,12 +54,12 @@ fn poiseuille_parabola_and_pressure_drop() {
     );
     assert!(s_out.pressure.abs() < 1e-9);
     eprintln!(
-        "poiseuille: {} Picard iterations, velocity error {err:.2e}, pressure error {p_err:.2e}",
+        "poiseuille {shape:?}: {} Picard iterations, velocity error {err:.2e}, pressure error {p_err:.2e}",
         r.picard_iterations
     );
 }
 
-fn kovasznay(n: usize) -> (f64, f64, usize) {
+fn kovasznay(n: usize, shape: Shape) -> (f64, f64, usize) {
     let re = 40.0f64;
     let lambda = re / 2.0 - (re * re / 4.0 + 4.0 * std::f64::consts::PI.powi(2)).sqrt();
     let u = format!("1 - exp({lambda} * x) * cos(2 * PI * y)");
@@ -73,7 +84,7 @@ fn kovasznay(n: usize) -> (f64, f64, usize) {
         "#,
         nu = 1.0 / re
     );
-    let mut f = solver(&cfg, [-0.5, -0.5], [1.0, 1.5], 3 * n, 4 * n);
+    let mut f = solver_on(&cfg, [-0.5, -0.5], [1.0, 1.5], 3 * n, 4 * n, shape);
     let r = f.advance(1.0, &PenaltyData::none(f.n_nodes())).unwrap();
     let tau = 2.0 * std::f64::consts::PI;
     let eu = f.velocity_l2_error(|x| {
@@ -91,10 +102,20 @@ fn kovasznay(n: usize) -> (f64, f64, usize) {
 /// errors fall like h^3 (velocity, L2) and h^2 (pressure, L2).
 #[test]
 fn kovasznay_flow_converges_at_taylor_hood_rates() {
-    let runs: Vec<_> = [2, 4, 8].iter().map(|&n| kovasznay(n)).collect();
+    kovasznay_rates(Shape::Quad);
+}
+
+/// P2/P1 on triangles (each square cut in two) has the same rates.
+#[test]
+fn kovasznay_flow_on_triangles_converges_at_taylor_hood_rates() {
+    kovasznay_rates(Shape::Triangle);
+}
+
+fn kovasznay_rates(shape: Shape) {
+    let runs: Vec<_> = [2, 4, 8].iter().map(|&n| kovasznay(n, shape)).collect();
     for (k, r) in runs.iter().enumerate() {
         eprintln!(
-            "kovasznay h = 0.5/{}: |u - u_h| = {:.3e}, |p - p_h| = {:.3e}, {} Picard iterations",
+            "kovasznay {shape:?} h = 0.5/{}: |u - u_h| = {:.3e}, |p - p_h| = {:.3e}, {} Picard iterations",
             [2, 4, 8][k],
             r.0,
             r.1,
@@ -102,7 +123,7 @@ fn kovasznay_flow_converges_at_taylor_hood_rates() {
         );
     }
     let (ru, rp) = (rate(runs[1].0, runs[2].0), rate(runs[1].1, runs[2].1));
-    eprintln!("kovasznay rates: velocity {ru:.2}, pressure {rp:.2}");
+    eprintln!("kovasznay {shape:?} rates: velocity {ru:.2}, pressure {rp:.2}");
     assert!(ru > 2.8, "velocity L2 rate {ru}");
     assert!(rp > 1.8, "pressure L2 rate {rp}");
 }
@@ -149,7 +170,7 @@ const GHIA_V: [(f64, f64); 17] = [
     (0.0000, 0.00000),
 ];
 
-fn cavity(n: usize) -> (f64, f64) {
+fn cavity(n: usize, shape: Shape) -> (f64, f64) {
     let cfg = r#"
         [material]
         density = 1.0
@@ -161,7 +182,7 @@ fn cavity(n: usize) -> (f64, f64) {
         [boundary.top]
         velocity = [1, 0]
         "#;
-    let mut f = solver(cfg, [0.0, 0.0], [1.0, 1.0], n, n);
+    let mut f = solver_on(cfg, [0.0, 0.0], [1.0, 1.0], n, n, shape);
     let r = f.advance(1.0, &PenaltyData::none(f.n_nodes())).unwrap();
     let mut du: f64 = 0.0;
     let mut dv: f64 = 0.0;
@@ -173,7 +194,7 @@ fn cavity(n: usize) -> (f64, f64) {
     for &(x, v) in &GHIA_V {
         dv = dv.max((f.sample([x, 0.5]).unwrap().velocity[1] - v).abs());
     }
-    eprintln!("cavity Re=100 {n}x{n} Q2: max |u - Ghia| = {du:.4}, max |v - Ghia| = {dv:.4}, {} Picard iterations", r.picard_iterations);
+    eprintln!("cavity Re=100 {n}x{n} {shape:?}: max |u - Ghia| = {du:.4}, max |v - Ghia| = {dv:.4}, {} Picard iterations", r.picard_iterations);
     (du, dv)
 }
 
@@ -182,7 +203,18 @@ fn cavity(n: usize) -> (f64, f64) {
 /// et al.'s 129 x 129 tables, whose own values are given to that order.
 #[test]
 fn lid_driven_cavity_re100_matches_ghia() {
-    let (du, dv) = cavity(32);
+    let (du, dv) = cavity(32, Shape::Quad);
+    assert!(
+        du < 0.01 && dv < 0.01,
+        "deviation from Ghia: u {du}, v {dv}"
+    );
+}
+
+/// The same on 32 x 32 squares cut into two P2/P1 triangles each (65 x 65
+/// grid nodes plus the diagonal midpoints), to the same 0.01.
+#[test]
+fn lid_driven_cavity_re100_on_triangles_matches_ghia() {
+    let (du, dv) = cavity(32, Shape::Triangle);
     assert!(
         du < 0.01 && dv < 0.01,
         "deviation from Ghia: u {du}, v {dv}"

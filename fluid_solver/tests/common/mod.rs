@@ -20,7 +20,19 @@ pub fn config(text: &str) -> FluidConfig {
 }
 
 pub fn solver(text: &str, lower: [f64; 2], upper: [f64; 2], nx: usize, ny: usize) -> FluidSolver {
-    let mesh = rectangle(lower, upper, nx, ny, Shape::Quad).unwrap();
+    solver_on(text, lower, upper, nx, ny, Shape::Quad)
+}
+
+/// A solver on nx x ny squares, as quads or each split into two triangles.
+pub fn solver_on(
+    text: &str,
+    lower: [f64; 2],
+    upper: [f64; 2],
+    nx: usize,
+    ny: usize,
+    shape: Shape,
+) -> FluidSolver {
+    let mesh = rectangle(lower, upper, nx, ny, shape).unwrap();
     FluidSolver::new(config(text), &mesh).unwrap()
 }
 
