@@ -77,6 +77,10 @@ pub struct SolverSettings {
     /// Refactor the momentum matrix when a Picard iteration reduces the
     /// residual by less than this factor (otherwise the last LU is reused).
     pub refactor_ratio: f64,
+    /// Start each step's chord iteration from the previous step's momentum
+    /// factorisation (refactorised when it does not reduce the residual
+    /// fast enough).
+    pub reuse_factorisation: bool,
     /// Streamline-upwind Petrov-Galerkin stabilisation of the energy
     /// equation (needed at high Péclet numbers).
     pub supg: bool,
@@ -91,6 +95,7 @@ impl Default for SolverSettings {
             nonlinear_tolerance: 1e-9,
             divergence_factor: 1e8,
             refactor_ratio: 0.5,
+            reuse_factorisation: true,
             supg: true,
             viscous_dissipation: true,
         }

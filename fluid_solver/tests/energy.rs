@@ -71,26 +71,38 @@ fn couette(eps: f64, ny: usize) -> (f64, f64, f64) {
 
 /// With the interface on cell edges the channel solution (linear velocity,
 /// quadratic temperature) lies in Q2, so what is left is the penalty error:
-/// the plate's slip, which falls linearly with eps. The temperature error
-/// stays at 1e-6..2e-5 K (a spurious circulation of ~1e-10 m/s times
-/// rho c dT/dy ~ 1e9): well below the 0.0125 K viscous-heating bump it must
-/// resolve, but not monotone in eps, so only its size is asserted.
+/// the plate's slip u(h) - U, which falls linearly with eps (the lumped
+/// penalty per node balances the channel's shear stress over a node's
+/// weight), and the temperature error it causes. Slower channel flow,
+/// u = (U - slip) y/h, dissipates less: T falls by
+/// (2 slip / U) mu U^2 / (8 k) at mid-channel, which is checked here as the
+/// independent value, so the temperature error falls linearly with eps too.
+/// (Before the momentum solve's refinement step, round-off of the penalty
+/// rows left a ~1e-11 m/s vertical velocity in the channel which
+/// rho c v dT/dy turned into a 2e-5 K floor at eps = 1e-6.)
 #[test]
 fn couette_with_penalised_plate_converges_in_eps() {
-    let mut prev: Option<f64> = None;
+    let mut prev: Option<(f64, f64)> = None;
+    let bump = 1.0 * U * U / (8.0 * 0.1);
     for eps in [1e-4, 1e-5, 1e-6] {
         let (eu, et, ep) = couette(eps, 8);
-        eprintln!("couette 2x8 cells, eps = {eps:e}: max |u - U y/h| = {eu:.3e} m/s, max |T - T_exact| = {et:.3e} K, plate |u - U| = {ep:.3e}");
-        if let Some(pu) = prev {
-            let ru = (pu / eu).log10();
-            eprintln!("  velocity error rate per decade of eps: {ru:.2}");
+        let predicted = 2.0 * eu / U * bump;
+        eprintln!("couette 2x8 cells, eps = {eps:e}: max |u - U y/h| = {eu:.3e} m/s, max |T - T_exact| = {et:.3e} K (slip-induced {predicted:.3e} K), plate |u - U| = {ep:.3e}");
+        assert!(
+            (et / predicted - 1.0).abs() < 0.05,
+            "temperature error {et} K is not the slip's {predicted} K at eps = {eps}"
+        );
+        if let Some((pu, pt)) = prev {
+            let (ru, rt) = ((pu / eu).log10(), (pt / et).log10());
+            eprintln!("  error rate per decade of eps: velocity {ru:.2}, temperature {rt:.2}");
             assert!(ru > 0.95, "velocity rate {ru}");
+            assert!(rt > 0.95, "temperature rate {rt}");
         }
-        assert!(et < 5e-5, "temperature error {et} K at eps = {eps}");
-        prev = Some(eu);
+        prev = Some((eu, et));
     }
-    let (eu, _, _) = couette(1e-6, 8);
+    let (eu, et, _) = couette(1e-6, 8);
     assert!(eu < 1e-5 * U, "{eu}");
+    assert!(et < 1e-7, "{et}");
 }
 
 /// With the interface inside cells (odd cell count) the kink of the
