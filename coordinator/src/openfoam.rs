@@ -6,6 +6,7 @@
 //! backend = "openfoam"
 //! case = "couette"          # a template of foam_cases/, or a folder (relative to this file)
 //! processes = 1             # > 1: decomposePar + mpirun -np N
+//! decomposition = [1, 2, 1] # subdomains along x, y, z (default: N slabs along x)
 //! [fluid.material]          # the built-in fluid's keys, SI
 //! density = 1000.0
 //! viscosity = 1.0
@@ -106,6 +107,9 @@ pub struct FoamFluid {
     pub template_dir: PathBuf,
     /// MPI ranks (1: serial).
     pub processes: usize,
+    /// Subdomains along x, y, z for `processes > 1` (None: slabs along x;
+    /// ignored when serial).
+    pub decomposition: Option<[usize; 3]>,
     pub material: FoamMaterial,
     /// Placeholder overrides, NAME -> VALUE, in the config's order.
     pub parameters: Vec<(String, String)>,
@@ -149,10 +153,18 @@ impl FoamFluid {
         adapter: &Path,
     ) -> Result<Self, OpenFoamError> {
         for key in fluid.keys() {
-            if !["backend", "case", "processes", "material", "parameters"].contains(&key.as_str()) {
+            const KEYS: [&str; 6] = [
+                "backend",
+                "case",
+                "processes",
+                "decomposition",
+                "material",
+                "parameters",
+            ];
+            if !KEYS.contains(&key.as_str()) {
                 return Err(config_err(
                     key,
-                    "unknown key for backend = \"openfoam\" (expected case, processes, material, parameters; the grid and boundary conditions are the template's, sized by [fluid.parameters])",
+                    "unknown key for backend = \"openfoam\" (expected case, processes, decomposition, material, parameters; the grid and boundary conditions are the template's, sized by [fluid.parameters])",
                 ));
             }
         }
@@ -195,6 +207,38 @@ impl FoamFluid {
                 return Err(config_err(
                     "processes",
                     format!("must be a whole number >= 1 (MPI ranks), got {v}"),
+                ))
+            }
+        };
+        let decomposition = match fluid.get("decomposition") {
+            None => None,
+            Some(toml::Value::Array(a)) => {
+                let n: Vec<usize> = a
+                    .iter()
+                    .filter_map(|v| v.as_integer().filter(|&i| i >= 1).map(|i| i as usize))
+                    .collect();
+                if n.len() != 3 || a.len() != 3 {
+                    return Err(config_err(
+                        "decomposition",
+                        format!("must be three whole numbers >= 1 (subdomains along x, y, z), got {a:?}"),
+                    ));
+                }
+                // Ignored by a serial run, so one file can switch processes.
+                if processes > 1 && n.iter().product::<usize>() != processes {
+                    return Err(config_err(
+                        "decomposition",
+                        format!(
+                            "{n:?} makes {} subdomains but processes = {processes}",
+                            n.iter().product::<usize>()
+                        ),
+                    ));
+                }
+                Some([n[0], n[1], n[2]])
+            }
+            Some(v) => {
+                return Err(config_err(
+                    "decomposition",
+                    format!("must be [nx, ny, nz], got {v}"),
                 ))
             }
         };
@@ -259,6 +303,7 @@ impl FoamFluid {
             template,
             template_dir,
             processes,
+            decomposition,
             material,
             parameters,
         })
@@ -489,6 +534,16 @@ parameters = { NX = 4, LX = 0.1, VISCOUS_HEATING = false, T_WALL = "273" }
             ("NX = 4", "DT = 4", "[run] dt"),
             ("NX = 4", "NU = 4", "fluid.parameters.NU"),
             ("NX = 4", "NX = [4]", "fluid.parameters.NX"),
+            (
+                "processes = 2",
+                "processes = 2\ndecomposition = [1, 1, 1]",
+                "1 subdomains",
+            ),
+            (
+                "processes = 2",
+                "processes = 2\ndecomposition = [2, 1]",
+                "fluid.decomposition",
+            ),
         ] {
             let text = OK.replace(from, to);
             let e = FoamFluid::from_config(&table(&text), Path::new("/nonexistent"), &adapter())

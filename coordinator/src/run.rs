@@ -301,11 +301,14 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
                     Program::Builtin(p) => find_executable(p)?,
                     Program::Script(p) => p,
                 };
-                let env = vec![
+                let mut env = vec![
                     (ENV_CONNECT.to_string(), connect.clone()),
                     (ENV_RUN.to_string(), run.clone()),
                     (ENV_PARTICIPANT.to_string(), name.to_string()),
                 ];
+                if let (Some(split), "fluid") = (openfoam_split(&prepared), name) {
+                    env.push(("TFSI_OPENFOAM_SPLIT".to_string(), split));
+                }
                 let log = dir.join("logs").join(format!("{name}.log"));
                 let child = ChildProcess::spawn(name, &exe, &args, &env, &log)?;
                 tracing::info!(
@@ -326,8 +329,12 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
                     };
                     let args: Vec<String> =
                         args.iter().map(|a| a.to_string_lossy().to_string()).collect();
+                    let split = match (openfoam_split(&prepared), *name) {
+                        (Some(split), "fluid") => format!("TFSI_OPENFOAM_SPLIT='{split}' "),
+                        _ => String::new(),
+                    };
                     format!(
-                        "  {ENV_CONNECT}={connect} {ENV_RUN}={run} {ENV_PARTICIPANT}={name} {program} {}",
+                        "  {ENV_CONNECT}={connect} {ENV_RUN}={run} {ENV_PARTICIPANT}={name} {split}{program} {}",
                         args.join(" ")
                     )
                 })
@@ -376,6 +383,13 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
     }
     let _ = coordinator.close();
     result.map(|s| (s, dir.clone()))
+}
+
+/// `[fluid] decomposition` as run_participant.sh reads it, "(nx ny nz)".
+fn openfoam_split(prepared: &Prepared) -> Option<String> {
+    let fluid = &prepared.openfoam.as_ref()?.fluid;
+    let d = fluid.decomposition.filter(|_| fluid.processes > 1)?;
+    Some(format!("({} {} {})", d[0], d[1], d[2]))
 }
 
 /// What starts a participant: a binary of this build (found next to the

@@ -437,14 +437,21 @@ fn two_processes_agree_with_serial_through_the_coordinator() {
     if !openfoam_ready() {
         return;
     }
-    // Two blocks: every rank's cells take part in the transfer; the result
-    // is the serial one to 1e-6. (Couette with T_SOLVER = GAMG dies with
-    // SIGFPE in GAMG's coarsest-level PBiCGStab on 2 ranks: not covered.)
+    // Every rank's cells take part in the transfer; the result is the
+    // serial one to 1e-6. Couette is split along y: GAMG cannot work across
+    // cyclic patches cut by the decomposition (the case file says so).
     let (_, dt_blocks) = np2_difference("blocks", &openfoam_case("two_blocks"), 1.0);
+    let couette = edit(
+        &openfoam_case("couette"),
+        "# decomposition = [1, 2, 1]",
+        "decomposition = [1, 2, 1]",
+    );
+    let (du, dt) = np2_difference("couette", &couette, U_PLATE);
     eprintln!(
-        "processes = 2 vs serial through coordinator up, two blocks: largest relative T difference {dt_blocks:.2e}"
+        "processes = 2 vs serial through coordinator up: two blocks T {dt_blocks:.2e}; couette u {du:.2e} (of U), T {dt:.2e} (relative)"
     );
     assert!(dt_blocks <= 1e-6, "{dt_blocks}");
+    assert!(du <= 1e-6 && dt <= 1e-6, "{du} {dt}");
 }
 
 // ------------------------------------------------------------------ faults
