@@ -5,7 +5,14 @@
 //! ```text
 //! cargo build --release -p tfsi-fluid
 //! target/release/tfsi-fluid-bench 10 20 40      # ny values (nx = 8 ny)
+//! target/release/tfsi-fluid-bench --plain --steps 10 10 20 40
 //! ```
+//!
+//! Options: `--plain` drops the asperities (the channel OpenFOAM runs in
+//! `fluid_solver/benches/openfoam_side_by_side.sh`), `--steps N` (default
+//! 4), `--triangles` cuts every cell into two P2/P1 triangles,
+//! `--no-reuse` refactorises at the start of every step (the old
+//! behaviour).
 
 use std::time::Instant;
 
@@ -33,28 +40,57 @@ outflow = true
 "#;
 
 fn main() -> anyhow::Result<()> {
-    let sizes: Vec<usize> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse())
-        .collect::<Result<_, _>>()
-        .map_err(|e| anyhow::anyhow!("arguments are ny values (integers): {e}"))?;
-    let sizes = if sizes.is_empty() {
-        vec![10, 20, 40]
+    let (mut plain, mut triangles, mut reuse, mut steps) = (false, false, true, 4usize);
+    let mut sizes: Vec<usize> = Vec::new();
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--plain" => plain = true,
+            "--triangles" => triangles = true,
+            "--no-reuse" => reuse = false,
+            "--steps" => {
+                steps = args
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .filter(|&n: &usize| n > 0)
+                    .ok_or_else(|| anyhow::anyhow!("--steps needs a positive integer"))?
+            }
+            v => sizes.push(v.parse().map_err(|e| {
+                anyhow::anyhow!("`{v}`: arguments are options or ny values (integers): {e}")
+            })?),
+        }
+    }
+    if sizes.is_empty() {
+        sizes = vec![10, 20, 40];
+    }
+    let shape = if triangles {
+        Shape::Triangle
     } else {
-        sizes
+        Shape::Quad
     };
-    let steps = 4;
+    eprintln!(
+        "{} steps of dt = 0.01 s, {}, {:?} cells, factorisation reuse across steps {}",
+        steps,
+        if plain {
+            "plain channel"
+        } else {
+            "two asperities"
+        },
+        shape,
+        if reuse { "on" } else { "off" }
+    );
     println!("| cells (nx x ny) | velocity DOFs | momentum unknowns | setup (s) | step (s) | Picard its/step | LU/step | assembly | LU factor | LU solve | energy |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for ny in sizes {
         let nx = 8 * ny;
-        let cfg: FluidConfig = toml::from_str(CONFIG)?;
-        let mesh = rectangle([0.0, 0.0], [8e-3, 1e-3], nx, ny, Shape::Quad)?;
+        let mut cfg: FluidConfig = toml::from_str(CONFIG)?;
+        cfg.solver.reuse_factorisation = reuse;
+        let mesh = rectangle([0.0, 0.0], [8e-3, 1e-3], nx, ny, shape)?;
         let t0 = Instant::now();
         let mut f = FluidSolver::new(cfg, &mesh)?;
         let n = f.n_nodes();
         let mut weight = vec![0.0; n];
-        for shape in [
+        let asperities = [
             ObstacleShape::Box {
                 lower: [3e-3, -1.0],
                 upper: [5e-3, 3e-4],
@@ -63,8 +99,13 @@ fn main() -> anyhow::Result<()> {
                 lower: [3e-3, 7e-4],
                 upper: [5e-3, 1.0],
             },
-        ] {
-            for (w, v) in weight.iter_mut().zip(region_weights(f.space(), &shape, 4)) {
+        ];
+        for shape in if plain {
+            &asperities[..0]
+        } else {
+            &asperities[..]
+        } {
+            for (w, v) in weight.iter_mut().zip(region_weights(f.space(), shape, 4)) {
                 *w += v;
             }
         }
