@@ -245,7 +245,8 @@ fn couette_on_openfoam_matches_the_analytic_profile_and_the_builtin_fluid() {
         let force = couette_force(&foam_run);
         rows.push((refine, fu, ft, bu, bt, pu, pt, force));
     }
-    let shear = -1.0 * U_PLATE / H * 0.1;
+    // mu U / h (mu = 1 Pa s) over the plate's 0.1 m, against the motion.
+    let shear = -(U_PLATE / H) * 0.1;
     eprintln!("couette (3.1), Linf over the channel: OpenFOAM (4 x NY cells) | built-in (4 x 20 refine Q1)");
     for (refine, fu, ft, bu, bt, pu, pt, force) in &rows {
         eprintln!(
