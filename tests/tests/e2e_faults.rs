@@ -7,33 +7,9 @@ use std::time::{Duration, Instant};
 
 #[test]
 fn a_killed_participant_ends_the_run_naming_it_and_the_record_survives() {
-    // A transient version of the two-block case with many small steps.
-    let text = case("two_blocks")
-        .replace("end_time = 1.0\ndt = 1.0", "end_time = 1000.0\ndt = 0.5")
-        .replace("scheme = \"steady\"", "scheme = \"euler\"")
-        .replace("analysis = \"steady\"", "analysis = \"quasi_static\"");
-    let out = scratch("kill");
-    let case_file = out.join("tfsi.toml");
-    std::fs::write(&case_file, text).unwrap();
-    let run = out.join("run");
-    let child = Command::new(bin_dir().join("coordinator"))
-        .args(["up", "--quiet", "--output"])
-        .arg(&run)
-        .arg(&case_file)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let (child, run) = start_long_two_blocks("kill");
     // Wait until some steps are recorded, then kill the fluid process.
-    let csv = run.join("steps.csv");
-    let started = Instant::now();
-    while std::fs::read_to_string(&csv)
-        .map(|s| s.lines().count())
-        .unwrap_or(0)
-        < 4
-    {
-        assert!(started.elapsed() < Duration::from_secs(120), "no progress");
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_for_steps(&run, 3);
     let pattern = format!(
         "tfsi-fluid participant {}",
         run.join("fluid.toml").display()
@@ -73,7 +49,11 @@ fn a_killed_participant_ends_the_run_naming_it_and_the_record_survives() {
     assert!(alive.stdout.is_empty(), "solid still running");
     // Every completed iteration is readable from the record.
     let record = tfsi_coordinator::record::RunRecord::read(&run.join("run.mcap")).unwrap();
-    let steps_in_csv = std::fs::read_to_string(&csv).unwrap().lines().count() - 1;
+    let steps_in_csv = std::fs::read_to_string(run.join("steps.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
     assert!(
         record.steps.len() >= steps_in_csv,
         "{} steps recorded, {steps_in_csv} in the csv",
@@ -111,6 +91,28 @@ fn an_unknown_config_key_is_named() {
 }
 
 /// Wait until the run directory's steps.csv has `rows` data rows.
+/// Start `coordinator up` on a transient two-block case with many small
+/// steps (far more than a test waits for), stderr piped; returns the child
+/// and its run directory.
+fn start_long_two_blocks(name: &str) -> (std::process::Child, std::path::PathBuf) {
+    let text = case("two_blocks")
+        .replace("end_time = 1.0\ndt = 1.0", "end_time = 1000.0\ndt = 0.5")
+        .replace("scheme = \"steady\"", "scheme = \"euler\"")
+        .replace("analysis = \"steady\"", "analysis = \"quasi_static\"");
+    let out = scratch(name);
+    let case_file = out.join("tfsi.toml");
+    std::fs::write(&case_file, text).unwrap();
+    let run = out.join("run");
+    let child = Command::new(bin_dir().join("coordinator"))
+        .args(["up", "--quiet", "--output"])
+        .arg(&run)
+        .arg(&case_file)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    (child, run)
+}
+
 fn wait_for_steps(run: &std::path::Path, rows: usize) {
     let csv = run.join("steps.csv");
     let started = Instant::now();
@@ -140,21 +142,7 @@ fn pid_of(pattern: &str) -> Option<String> {
 fn a_stopped_fluid_process_is_reported_lost_by_name_and_the_record_survives() {
     // SIGSTOP: the process is still there but answers nothing, heartbeat
     // included, like a node that froze.
-    let text = case("two_blocks")
-        .replace("end_time = 1.0\ndt = 1.0", "end_time = 1000.0\ndt = 0.5")
-        .replace("scheme = \"steady\"", "scheme = \"euler\"")
-        .replace("analysis = \"steady\"", "analysis = \"quasi_static\"");
-    let out = scratch("sigstop");
-    let case_file = out.join("tfsi.toml");
-    std::fs::write(&case_file, text).unwrap();
-    let run = out.join("run");
-    let child = Command::new(bin_dir().join("coordinator"))
-        .args(["up", "--quiet", "--output"])
-        .arg(&run)
-        .arg(&case_file)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let (child, run) = start_long_two_blocks("sigstop");
     wait_for_steps(&run, 3);
     let pattern = format!(
         "tfsi-fluid participant {}",
