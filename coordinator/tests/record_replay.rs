@@ -10,7 +10,7 @@ use std::process::Command;
 
 use record_common::*;
 use tfsi_coordinator::record::{
-    export_vtu, inputs_of, outputs_of, summary, FieldResidual, RunRecord, StepRecord, StepsCsv,
+    export_vtu, field_set, summary, FieldResidual, RunRecord, StepRecord, StepsCsv,
 };
 
 /// steps.csv as columns by name.
@@ -358,8 +358,8 @@ fn recorded_inputs_and_outputs_come_back_for_redriving() {
     rec.unwrap().finish().unwrap();
     let record = RunRecord::read(&dir.join("run.mcap")).unwrap();
     let inputs = ["solid_fraction", "velocity"];
-    let got = inputs_of(&record, "fluid", 1, 2, &inputs).unwrap();
-    let outputs = outputs_of(&record, "fluid", 1, 2, &["temperature"]).unwrap();
+    let got = field_set(&record, "fluid", 1, 2, &inputs).unwrap();
+    let outputs = field_set(&record, "fluid", 1, 2, &["temperature"]).unwrap();
     for (frame, name) in
         got.iter()
             .chain(&outputs)
@@ -376,14 +376,14 @@ fn recorded_inputs_and_outputs_come_back_for_redriving() {
         assert_eq!(frame.components, w.components);
         assert_eq!(bits(&frame.values), bits(&w.values));
     }
-    let e = inputs_of(&record, "fluid", 1, 2, &["pressure"])
+    let e = field_set(&record, "fluid", 1, 2, &["pressure"])
         .unwrap_err()
         .to_string();
     assert!(
         e.contains("pressure") && e.contains("velocity") && e.contains("step 1 iteration 2"),
         "{e}"
     );
-    let e = outputs_of(&record, "fluid", 9, 0, &["velocity"])
+    let e = field_set(&record, "fluid", 9, 0, &["velocity"])
         .unwrap_err()
         .to_string();
     assert!(e.contains("nothing"), "{e}");

@@ -4,7 +4,7 @@
 //! - [`Recorder`] writes `run.mcap` while the coordinator iterates;
 //! - [`StepsCsv`] writes `steps.csv`, one row per accepted step;
 //! - [`RunRecord::read`] reads a record back, a truncated one included;
-//! - [`summary`], [`export_vtu`], [`inputs_of`] / [`outputs_of`] answer
+//! - [`summary`], [`export_vtu`], [`field_set`] answer
 //!   `coordinator replay`.
 //!
 //! # File format
@@ -101,7 +101,7 @@ use std::path::{Path, PathBuf};
 pub use csv::StepsCsv;
 pub use json::{FieldResidual, IterationRecord, StepRecord, ITERATION_SCHEMA, STEP_SCHEMA};
 pub use reader::{FieldFrame, MeshFrame, RunRecord, Truncation};
-pub use replay::{export_vtu, field_set, inputs_of, outputs_of, summary};
+pub use replay::{export_vtu, field_set, summary};
 pub use writer::{Durability, Recorder};
 
 /// Topic of the resolved config.

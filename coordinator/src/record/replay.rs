@@ -304,28 +304,3 @@ pub fn field_set<'r>(
         })
         .collect()
 }
-
-/// The fields `participant` received at (step, iteration): `names` are its
-/// input fields (e.g. the fluid's penalty targets and solid fraction).
-pub fn inputs_of<'r>(
-    record: &'r RunRecord,
-    participant: &str,
-    step: u64,
-    iteration: u64,
-    names: &[&str],
-) -> Result<Vec<&'r FieldFrame>, RecordError> {
-    field_set(record, participant, step, iteration, names)
-}
-
-/// The fields `participant` returned at (step, iteration): `names` are its
-/// output fields (e.g. the fluid's velocity and temperature), to compare a
-/// re-driven backend against.
-pub fn outputs_of<'r>(
-    record: &'r RunRecord,
-    participant: &str,
-    step: u64,
-    iteration: u64,
-    names: &[&str],
-) -> Result<Vec<&'r FieldFrame>, RecordError> {
-    field_set(record, participant, step, iteration, names)
-}
