@@ -118,20 +118,14 @@ fn lagrange3(x: f64) -> ([f64; 3], [f64; 3]) {
 mod tests {
     use super::*;
 
-    const KINDS: [CellKind; 8] = [
-        CellKind::Line2,
-        CellKind::Line3,
-        CellKind::Tri3,
-        CellKind::Tri6,
-        CellKind::Quad4,
-        CellKind::Quad9,
-        CellKind::Tet4,
-        CellKind::Hex8,
-    ];
+    /// Every kind with a reference cell of positive dimension.
+    fn kinds() -> impl Iterator<Item = CellKind> {
+        CellKind::ALL.into_iter().filter(|k| *k != CellKind::Point1)
+    }
 
     #[test]
     fn kronecker_property_at_nodes() {
-        for k in KINDS {
+        for k in kinds() {
             let nn = k.n_nodes();
             let (mut n, mut dn) = (vec![0.0; nn], vec![[0.0; 3]; nn]);
             for (i, &p) in k.reference_nodes().iter().enumerate() {
@@ -148,7 +142,7 @@ mod tests {
     fn gradients_match_finite_differences_and_partition_of_unity() {
         let xi = [0.21, 0.17, 0.13];
         let h = 1e-6;
-        for k in KINDS {
+        for k in kinds() {
             let nn = k.n_nodes();
             let (mut n, mut dn) = (vec![0.0; nn], vec![[0.0; 3]; nn]);
             let (mut np, mut nm, mut scratch) = (vec![0.0; nn], vec![0.0; nn], vec![[0.0; 3]; nn]);
