@@ -6,6 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/setup.sh
 setup_rust
+check_disk 4
 cargo build --release --workspace --bins
 ./target/release/coordinator up cases/two_blocks/tfsi.toml
 ./target/release/coordinator replay runs/two_blocks/run.mcap

@@ -12,6 +12,19 @@ setup_rust() {
     fi
 }
 
+# A full test build (dev profile: every test binary links zenoh) takes about
+# 10 GB under target/; say so up front instead of failing in the linker with
+# "No space left on device" half an hour later.
+check_disk() {
+    local need_gb=$1 dir=${CARGO_TARGET_DIR:-target} free_kb
+    mkdir -p "$dir"
+    free_kb=$(df -Pk "$dir" | awk 'NR == 2 { print $4 }')
+    if [ -n "$free_kb" ] && [ "$free_kb" -lt $((need_gb * 1024 * 1024)) ]; then
+        echo "setup: warning: only $((free_kb / 1024 / 1024)) GB free under $dir;" \
+            "the build needs about $need_gb GB (set CARGO_TARGET_DIR elsewhere or free space)" >&2
+    fi
+}
+
 # Python meshio reads our VTU files back in the I/O tests.
 setup_meshio() {
     if ! python3 -c "import meshio" >/dev/null 2>&1; then

@@ -5,6 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/setup.sh
 setup_rust
+check_disk 10
 setup_meshio
 # Build the OpenFOAM bridge in the test profile: one profile for everything.
 export TFSI_BRIDGE_PROFILE=dev
