@@ -24,9 +24,12 @@ REGIMES = [("slow", 5.0, 0.03), ("moderate", 250.0, 1.6), ("fast", 500.0, 3.0)]
 SNAPSHOTS = [0.2, 0.8]
 
 
-def grid(mesh, values):
-    """Nodal values on the structured node grid: (x, y, V[ny, nx])."""
-    p = mesh.points
+def grid(mesh, field, component=None):
+    """A field on the structured grid of its sample points (the Q2 nodes of
+    the built-in fluid, the cell centres of OpenFOAM's): (x, y, V[ny, nx])."""
+    p, values = T.sample(mesh, field)
+    if component is not None:
+        values = values[:, component]
     xs = np.unique(np.round(p[:, 0], 12))
     ys = np.unique(np.round(p[:, 1], 12))
     ix = np.searchsorted(xs, np.round(p[:, 0], 12))
@@ -72,7 +75,7 @@ def main(out, *runs):
         ax_in.plot(u * 100 / inlet_peak, y * 100, "o", ms=3, label=f"{name} (v0 = {v0:g})")
         peaks = []
         for m in (m02, m08):
-            peaks.append(T.speed(m)[in_gap(m.points)].max() if m is not None else float("nan"))
+            peaks.append(T.speed(m)[in_gap(T.sample(m, "velocity")[0])].max() if m is not None else float("nan"))
         overall = T.speed(m02).max()
         # Peclet numbers: mean inlet speed over the channel height, and the
         # constriction's peak speed over the gap width.
@@ -96,11 +99,11 @@ def main(out, *runs):
         ax_c[r].set_xlabel("x [cm]"); ax_c[r].set_ylabel("T at y = H/2 [K]")
         ax_c[r].legend()
         # Speed with streamlines at 0.2 s.
-        xs, ysg, sp = grid(m02, T.speed(m02))
-        _, _, ux = grid(m02, m02.point_data["velocity"][:, 0])
-        _, _, uy = grid(m02, m02.point_data["velocity"][:, 1])
+        xs, ysg, ux = grid(m02, "velocity", 0)
+        _, _, uy = grid(m02, "velocity", 1)
+        sp = np.hypot(ux, uy)
         # No streamlines inside the rock, where the penalty holds the water at rest.
-        _, _, chi = grid(m02, m02.point_data["solid_fraction"])
+        _, _, chi = grid(m02, "solid_fraction")
         ux = np.ma.masked_where(chi > 0.5, ux)
         uy = np.ma.masked_where(chi > 0.5, uy)
         pc = ax_sp[r].pcolormesh(xs * 100, ysg * 100, sp * 100, shading="gouraud", cmap="viridis")
@@ -111,7 +114,7 @@ def main(out, *runs):
         for c, (t, m) in enumerate(zip(SNAPSHOTS, (m02, m08))):
             if m is None:
                 continue
-            xs, ysg, tv = grid(m, m.point_data["temperature"])
+            xs, ysg, tv = grid(m, "temperature")
             pc = ax_t[r, c].pcolormesh(xs * 100, ysg * 100, tv, shading="gouraud", cmap="coolwarm",
                                        vmin=300, vmax=550)
             ax_t[r, c].contour(xs * 100, ysg * 100, tv, levels=[350, 400, 450, 500, 540], colors="k",

@@ -1,5 +1,7 @@
 """Reading a `coordinator up` run directory: PVD series, VTU fields (meshio),
-steps.csv, and nodal line probes on structured fluid grids."""
+steps.csv, and line probes on structured fluid grids. The built-in fluid
+writes nodal (point) data; the OpenFOAM fluid writes cell data: `sample`
+and `line` read either (cell values at the cell centres)."""
 
 import csv
 import os
@@ -56,20 +58,53 @@ def steps(run_dir):
     return cols
 
 
+def cell_centres(mesh):
+    """Centres (mean of the corner points) of every cell, blocks in order."""
+    return np.vstack([mesh.points[b.data].mean(axis=1) for b in mesh.cells])
+
+
+def sample(mesh, field):
+    """(points [n, 3], values): a field's nodal values at the mesh points, or,
+    when it is cell data (the OpenFOAM fluid), its cell values at the cell
+    centres."""
+    if field in mesh.point_data:
+        return mesh.points, np.asarray(mesh.point_data[field])
+    if field in mesh.cell_data:
+        return cell_centres(mesh), np.concatenate([np.asarray(v) for v in mesh.cell_data[field]])
+    raise SystemExit(f"no field `{field}` in the output (point data: {sorted(mesh.point_data)}, "
+                     f"cell data: {sorted(mesh.cell_data)})")
+
+
+def is_cell_data(mesh, field):
+    return field not in mesh.point_data and field in mesh.cell_data
+
+
 def line(mesh, axis, value, field, component=None, tol=None):
-    """Nodal values of `field` on the grid line {x_axis = value}, sorted along
-    the other axis: (coordinate, values). The fluid's Q2 nodes lie on such
-    lines exactly, so no interpolation is involved."""
-    pts = mesh.points
+    """Values of `field` on the grid line {x_axis = value}, sorted along the
+    other axis: (coordinate, values). Nodal data: the fluid's Q2 nodes lie on
+    such lines exactly, so no interpolation is involved. Cell data: the
+    column (row) of cell centres nearest the line; where the line is a face
+    between two columns, the mean of both (linear interpolation to the face)."""
+    pts, data = sample(mesh, field)
     span = pts[:, axis].max() - pts[:, axis].min()
     tol = tol if tol is not None else 1e-9 * span
-    sel = np.abs(pts[:, axis] - value) <= tol
+    dist = np.abs(pts[:, axis] - value)
+    if is_cell_data(mesh, field):
+        sel = dist <= dist.min() + max(tol, 1e-9 * span)
+    else:
+        sel = dist <= tol
     if not sel.any():
         raise SystemExit(f"no nodes on the line x{axis} = {value}: choose a grid line")
     other = 1 - axis
-    data = np.asarray(mesh.point_data[field])
     vals = data[sel] if component is None else data[sel, component]
     s = pts[sel, other]
+    if is_cell_data(mesh, field):
+        # Mean over the one or two columns at each position along the line
+        # (cells one thick in z have one centre per column already).
+        key = np.round(s / max(span, 1e-300), 9)
+        uniq, inv = np.unique(key, return_inverse=True)
+        s = np.array([s[inv == i].mean() for i in range(len(uniq))])
+        vals = np.array([vals[inv == i].mean(axis=0) for i in range(len(uniq))])
     order = np.argsort(s)
     return s[order], vals[order]
 
@@ -88,7 +123,8 @@ def linear_cells(mesh):
 
 
 def speed(mesh):
-    u = np.asarray(mesh.point_data["velocity"])
+    """|u| in the plane: nodal, or per cell for cell data (as `sample`)."""
+    _, u = sample(mesh, "velocity")
     return np.hypot(u[:, 0], u[:, 1])
 
 
@@ -113,6 +149,27 @@ def fmt(v):
             return f"{v:.3e}"
         return f"{v:.5g}"
     return str(v)
+
+
+def coupling_rows(run_dir):
+    """The error tables' shared rows: iterations, convergence, wall time."""
+    s = steps(run_dir)
+    return [
+        ["coupling iterations", int(s["iterations"].sum())],
+        ["steps not converged to the tolerance", int((~s["converged"]).sum())],
+        ["final relative temperature residual", float(s["residual_temperature_rel"][-1])],
+    ], ["run wall time [s]", run_seconds(run_dir)]
+
+
+def run_label(run_dir):
+    """A run's name in comparisons: its directory (builtin_medium, openfoam_medium)."""
+    return os.path.basename(os.path.normpath(run_dir))
+
+
+def write_comparison(path, runs, tables):
+    """Several runs' [quantity, value] tables side by side, one column a run."""
+    rows = [[q] + [t[i][1] for t in tables] for i, (q, _) in enumerate(tables[0])]
+    write_table(path, ["quantity"] + [run_label(r) for r in runs], rows)
 
 
 def run_seconds(run_dir):

@@ -1,6 +1,9 @@
 """Write a resolution variant of a case file: every structured `cells = [..]`
-scaled, `*_medium.msh` meshes swapped for the resolution's file, and for
-transient cases dt and write_every scaled so the same times are written.
+scaled, and the OpenFOAM grid's `NX = n` / `NY = n` / `NZ = n` parameters
+(an odd count stays odd: a row of cell centres that lies on an interface,
+as in foam_cases/couette, stays on it), `*_medium.msh` meshes swapped for
+the resolution's file, and for transient cases dt and write_every scaled so
+the same times are written.
 Mesh file paths become absolute (the variant lives in the run directory).
 
     python3 scripts/figures/variant.py CASE.toml coarse|medium|fine OUT.toml [--keep-dt]
@@ -29,6 +32,14 @@ def main(case, resolution, out, *flags):
         return "cells = [" + ", ".join(str(v) for v in scaled) + "]"
 
     text = re.sub(r"cells = \[([0-9, ]+)\]", cells, text)
+
+    # OpenFOAM grids are sized by [fluid.parameters] NX, NY (cell counts).
+    def foam_cells(m):
+        n = int(m.group(2))
+        scaled = round((n - 1) * f) + 1 if n % 2 == 1 else max(1, round(n * f))
+        return f"{m.group(1)}{scaled}"
+
+    text = re.sub(r"^(N[XYZ] = )([0-9]+)", foam_cells, text, flags=re.M)
 
     def mesh_file(m):
         name = m.group(1).replace("_medium.msh", f"_{resolution}.msh")
