@@ -4,8 +4,16 @@ temperature snapshots at t = 0.2 and 0.8 s, Peclet numbers, centreline
 temperature profiles, heat into the asperities; tables.
 
     python3 scripts/figures/flow_regimes.py OUT_DIR SLOW_RUN MODERATE_RUN FAST_RUN
+    python3 scripts/figures/flow_regimes.py --compare OUT_DIR SET_DIR [SET_DIR ...]
+
+--compare puts several sets of the three regimes side by side (each SET_DIR
+holds slow/, moderate/, fast/, e.g. runs/benchmarks/flow_regimes/builtin_medium
+and openfoam_medium, or one backend's coarse, medium and fine): the gap's
+velocity profile and the centreline temperature on the same axes, and one
+table with every set's numbers (the set named by its directory).
 """
 
+import os
 import sys
 
 import matplotlib
@@ -44,8 +52,61 @@ def in_gap(p):
     return (p[:, 0] >= X0) & (p[:, 0] <= X1) & (p[:, 1] > HA) & (p[:, 1] < H - HA)
 
 
+def inlet(v0, y):
+    return 100 * v0 * (H - y) * y
+
+
+def gap_developed(v0, y):
+    """Developed Poiseuille flow through the gap carrying the inlet's flow
+    rate (its peak 2.5x the inlet's)."""
+    w = H - 2 * HA
+    q = 100 * v0 * H**3 / 6
+    s = y - HA
+    return np.where((s >= 0) & (s <= w), 6 * q / w**3 * s * (w - s), 0.0)
+
+
+def measure(run, v0):
+    """Everything the tables and figures take from one regime's run."""
+    inlet_peak = inlet(v0, H / 2)
+    mean_inlet = 100 * v0 * H**3 / 6 / H
+    m02 = T.at_time(run, "fluid", 0.2)
+    # A short check run may stop at 0.2 s: its 0.8 s columns stay empty.
+    try:
+        m08 = T.at_time(run, "fluid", 0.8)
+    except SystemExit:
+        m08 = None
+    # Inlet profile at x = 0.01 cm (the paper's Figure 11), t = 0.2 s.
+    y, u = T.line(m02, 0, 1e-4, "velocity", component=0)
+    inlet_err = np.abs(u - inlet(v0, y)).max() / inlet_peak
+    peaks = [T.speed(m)[in_gap(T.sample(m, "velocity")[0])].max() if m is not None else float("nan")
+             for m in (m02, m08)]
+    # Across the middle of the gap, x = 0.4 cm, at the last snapshot.
+    mg = m08 if m08 is not None else m02
+    gy, gu = T.line(mg, 0, 0.5 * (X0 + X1), "velocity", component=0)
+    # Peclet numbers: mean inlet speed over the channel height, and the
+    # constriction's peak speed over the gap width.
+    pe_h = mean_inlet * H / ALPHA
+    pe_gap = peaks[0] * (H - 2 * HA) / ALPHA
+    # Centreline temperature: upstream (x = 0.2 cm) and downstream
+    # (x = 0.6 cm) of the asperities, 1 mm from their faces.
+    cl = {}
+    for t, m in zip(SNAPSHOTS, (m02, m08)):
+        if m is None:
+            cl[(t, "up")] = cl[(t, "down")] = float("nan")
+            continue
+        x, temp = T.line(m, 1, H / 2, "temperature")
+        cl[t] = (x, temp)
+        cl[(t, "up")], cl[(t, "down")] = np.interp(2e-3, x, temp), np.interp(6e-3, x, temp)
+    s = T.steps(run)
+    ms = T.at_time(run, "solid", 0.8 if m08 is not None else 0.2)
+    t_solid = np.asarray(ms.point_data["temperature"])
+    return dict(m02=m02, m08=m08, y=y, u=u, inlet_peak=inlet_peak, inlet_err=float(inlet_err),
+                peaks=peaks, overall=T.speed(m02).max(), gap=(gy, gu), pe_h=pe_h, pe_gap=pe_gap,
+                cl=cl, steps=s, t_solid=t_solid, wall=T.run_seconds(run),
+                kind="cell centres" if T.is_cell_data(m02, "velocity") else "nodes")
+
+
 def main(out, *runs):
-    import os
     # Regimes not run (yet) at this resolution are left out of the figures.
     present = [(reg, run) for reg, run in zip(REGIMES, runs) if os.path.isfile(os.path.join(run, "fluid.pvd"))]
     if not present:
@@ -57,45 +118,17 @@ def main(out, *runs):
     fig_c, ax_c = plt.subplots(1, 3, figsize=(14, 4))
     fig_q, ax_q = plt.subplots(figsize=(6, 4))
     for r, ((name, v0, paper_peak), run) in enumerate(present):
-        inlet = lambda y: 100 * v0 * (H - y) * y
-        inlet_peak = inlet(H / 2)
-        mean_inlet = 100 * v0 * H**3 / 6 / H
-        m02 = T.at_time(run, "fluid", 0.2)
-        # A short check run may stop at 0.2 s: its 0.8 s columns stay empty.
-        try:
-            m08 = T.at_time(run, "fluid", 0.8)
-        except SystemExit:
-            m08 = None
-        # Inlet profile at x = 0.01 cm (the paper's Figure 11), t = 0.2 s.
-        y, u = T.line(m02, 0, 1e-4, "velocity", component=0)
-        inlet_err = np.abs(u - inlet(y)).max() / inlet_peak
+        d = measure(run, v0)
+        m02, m08, cl, peaks = d["m02"], d["m08"], d["cl"], d["peaks"]
         ys = np.linspace(0, H, 101)
-        ax_in.plot(inlet(ys) * 100 / inlet_peak, ys * 100, "k-", lw=0.8,
+        ax_in.plot(inlet(v0, ys) * 100 / d["inlet_peak"], ys * 100, "k-", lw=0.8,
                    label="100 v0 (H - y) y" if r == 0 else None)
-        ax_in.plot(u * 100 / inlet_peak, y * 100, "o", ms=3, label=f"{name} (v0 = {v0:g})")
-        peaks = []
-        for m in (m02, m08):
-            peaks.append(T.speed(m)[in_gap(T.sample(m, "velocity")[0])].max() if m is not None else float("nan"))
-        overall = T.speed(m02).max()
-        # Peclet numbers: mean inlet speed over the channel height, and the
-        # constriction's peak speed over the gap width.
-        pe_h = mean_inlet * H / ALPHA
-        pe_gap = peaks[0] * (H - 2 * HA) / ALPHA
-        # Centreline temperature: upstream (x = 0.2 cm) and downstream
-        # (x = 0.6 cm) of the asperities, 1 mm from their faces.
-        cl = {}
-        for t, m in zip(SNAPSHOTS, (m02, m08)):
-            if m is None:
-                cl[(t, "up")] = cl[(t, "down")] = float("nan")
-                continue
-            x, temp = T.line(m, 1, H / 2, "temperature")
-            cl[t] = (x, temp)
-            up = np.interp(2e-3, x, temp)
-            down = np.interp(6e-3, x, temp)
-            cl[(t, "up")], cl[(t, "down")] = up, down
-            ax_c[r].plot(x * 100, temp, label=f"t = {t} s")
+        ax_in.plot(d["u"] * 100 / d["inlet_peak"], d["y"] * 100, "o", ms=3, label=f"{name} (v0 = {v0:g})")
+        for t in SNAPSHOTS:
+            if t in cl:
+                ax_c[r].plot(cl[t][0] * 100, cl[t][1], label=f"t = {t} s")
         ax_c[r].axvspan(X0 * 100, X1 * 100, color="grey", alpha=0.2, label="asperities")
-        ax_c[r].set_title(f"{name}: v0 = {v0:g}, Pe_H = {pe_h:.3g}")
+        ax_c[r].set_title(f"{name}: v0 = {v0:g}, Pe_H = {d['pe_h']:.3g}")
         ax_c[r].set_xlabel("x [cm]"); ax_c[r].set_ylabel("T at y = H/2 [K]")
         ax_c[r].legend()
         # Speed with streamlines at 0.2 s.
@@ -122,21 +155,18 @@ def main(out, *runs):
             ax_t[r, c].set_aspect("equal")
             ax_t[r, c].set_title(f"{name}: T [K] at t = {t} s")
             fig_t.colorbar(pc, ax=ax_t[r, c], shrink=0.8)
-        s = T.steps(run)
+        s, t_solid = d["steps"], d["t_solid"]
         ax_q.plot(s["time"], s["heat_rate"], label=name)
-        # Mean solid temperature at 0.8 s.
-        ms = T.at_time(run, "solid", 0.8 if m08 is not None else 0.2)
-        t_solid = np.asarray(ms.point_data["temperature"])
         rows.append([
-            name, v0, inlet_peak * 100, float(inlet_err), overall * 100, peaks[0] * 100, peaks[1] * 100,
-            2.5 * inlet_peak * 100, paper_peak, pe_h, pe_gap,
+            name, v0, d["inlet_peak"] * 100, d["inlet_err"], d["overall"] * 100, peaks[0] * 100, peaks[1] * 100,
+            2.5 * d["inlet_peak"] * 100, paper_peak, d["pe_h"], d["pe_gap"],
             float(cl[(0.2, "up")]), float(cl[(0.2, "down")]),
             float(cl[(0.8, "up")]), float(cl[(0.8, "down")]),
             float(t_solid.min()), float(t_solid.max()), float(t_solid.mean()),
         ])
         it = s["iterations"]
         iter_rows.append([name, len(it), int(it.sum()), float(it.mean()), int(it.max()),
-                          int((~s["converged"]).sum()), float(s["heat_rate"][-1]), T.run_seconds(run)])
+                          int((~s["converged"]).sum()), float(s["heat_rate"][-1]), d["wall"]])
     ax_in.set_xlabel("u / (25 v0 H^2) (inlet peak = 1) [-]")
     ax_in.set_ylabel("y [cm]"); ax_in.set_title("inlet profile, x = 0.01 cm, t = 0.2 s")
     ax_in.legend(fontsize=8)
@@ -161,5 +191,63 @@ def main(out, *runs):
               f"Pe_H {r[9]:.3g}, T up/down at 0.8 s {r[13]:.1f}/{r[14]:.1f} K")
 
 
+def compare(out, *sets):
+    """Sets of the three regimes side by side (see the module's docstring)."""
+    fig_g, ax_g = plt.subplots(1, 3, figsize=(14, 4))
+    fig_c, ax_c = plt.subplots(2, 3, figsize=(14, 7), sharex=True)
+    rows = []
+    styles = ["-", "--", ":", "-."]
+    for r, (name, v0, paper_peak) in enumerate(REGIMES):
+        ys = np.linspace(0, H, 201)
+        ax_g[r].plot(gap_developed(v0, ys) / inlet(v0, H / 2), ys * 100, "k-", lw=0.8,
+                     label="developed Poiseuille in the gap")
+        ax_g[r].plot(inlet(v0, ys) / inlet(v0, H / 2), ys * 100, "k:", lw=0.8, label="inlet parabola")
+        for k, d_set in enumerate(sets):
+            run = os.path.join(d_set, name)
+            if not os.path.isfile(os.path.join(run, "fluid.pvd")):
+                continue
+            d = measure(run, v0)
+            label = T.run_label(d_set)
+            gy, gu = d["gap"]
+            tg = 0.8 if d["m08"] is not None else 0.2
+            ax_g[r].plot(gu / d["inlet_peak"], gy * 100, "os^v"[k % 4], ms=3, mfc="none",
+                         label=f"{label} ({d['kind']}), t = {tg} s")
+            for c, t in enumerate(SNAPSHOTS):
+                if t in d["cl"]:
+                    x, temp = d["cl"][t]
+                    ax_c[c, r].plot(x * 100, temp, styles[k % 4], label=label)
+            s, ts = d["steps"], d["t_solid"]
+            it = s["iterations"]
+            rows.append([name, label, d["inlet_err"], d["peaks"][0] * 100, d["peaks"][1] * 100,
+                         2.5 * d["inlet_peak"] * 100, paper_peak, d["pe_gap"],
+                         float(d["cl"][(0.2, "down")]), float(d["cl"][(0.8, "up")]), float(d["cl"][(0.8, "down")]),
+                         float(ts.mean()), float(ts.max()), float(s["heat_rate"][-1]),
+                         len(it), float(it.mean()), int(it.max()), int((~s["converged"]).sum()), d["wall"]])
+        ax_g[r].set_title(f"{name} (v0 = {v0:g}): u across the gap, x = 0.4 cm")
+        ax_g[r].set_xlabel("u / inlet peak [-]"); ax_g[r].set_ylabel("y [cm]")
+        ax_g[r].legend(fontsize=7)
+        for c, t in enumerate(SNAPSHOTS):
+            ax_c[c, r].axvspan(X0 * 100, X1 * 100, color="grey", alpha=0.2)
+            ax_c[c, r].set_title(f"{name}: centreline T at t = {t} s")
+            ax_c[c, r].set_ylabel("T at y = H/2 [K]")
+            ax_c[c, r].legend(fontsize=7)
+        ax_c[1, r].set_xlabel("x [cm]")
+    for f, n in [(fig_g, "gap_profile"), (fig_c, "centreline_temperature")]:
+        f.tight_layout()
+        f.savefig(f"{out}/{n}.png", dpi=110)
+    T.write_table(f"{out}/regimes", [
+        "regime", "run", "inlet max rel. error", "gap peak t=0.2 [cm/s]", "gap peak t=0.8 [cm/s]",
+        "2.5 x inlet peak [cm/s]", "paper [cm/s]", "Pe_gap", "T(0.6 cm) t=0.2 [K]", "T(0.2 cm) t=0.8 [K]",
+        "T(0.6 cm) t=0.8 [K]", "rock T mean t=0.8 [K]", "rock T max t=0.8 [K]",
+        "heat into rock t=0.8 [W/m]", "steps", "iterations mean per step", "max per step",
+        "unconverged steps", "run wall time [s]"], rows)
+    for r in rows:
+        print(f"{r[0]} {r[1]}: gap peak {r[3]:.4g} cm/s, T down 0.8 s {r[10]:.1f} K, "
+              f"rock mean/max {r[11]:.1f}/{r[12]:.1f} K, heat {r[13]:.4g} W/m")
+
+
 if __name__ == "__main__":
-    main(sys.argv[1], *sys.argv[2:5])
+    if len(sys.argv) > 1 and sys.argv[1] == "--compare":
+        compare(*sys.argv[2:])
+    else:
+        main(sys.argv[1], *sys.argv[2:5])
