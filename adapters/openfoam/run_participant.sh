@@ -11,6 +11,8 @@
 #       TFSI_CACHE             cache root (default ~/.cache/tfsi)
 #       TFSI_OPENFOAM_SPLIT    subdomains per direction for np > 1, e.g. "(1 2 1)"
 #                              (default: np slabs along x)
+#       TFSI_FLUID_OUTPUT      write DIR/fluid.pvd + DIR/fluid/*.vtu (coordinator up
+#                              sets it to the run directory)
 set -uo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -50,6 +52,8 @@ fi
     || die "no adapter library $lib_dir/libtfsiFoam.so; build it with adapters/openfoam/build.sh"
 
 export RUST_LOG="${RUST_LOG:-info}"
+# Empty: no fluid.pvd (set so that mpirun -x always finds it).
+export TFSI_FLUID_OUTPUT="${TFSI_FLUID_OUTPUT:-}"
 export WM_PROJECT_DIR="${WM_PROJECT_DIR:-/usr/share/openfoam}"
 export LD_LIBRARY_PATH="$lib_dir${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 cd "$case_dir"
@@ -81,7 +85,7 @@ EOF
     say "mpirun -np $np buoyantBoussinesqPimpleFoam -parallel"
     mpirun -np "$np" "${root_flag[@]}" --oversubscribe \
         -x LD_LIBRARY_PATH -x WM_PROJECT_DIR -x TFSI_ZENOH_CONNECT -x TFSI_RUN -x TFSI_PARTICIPANT \
-        -x RUST_LOG \
+        -x RUST_LOG -x TFSI_FLUID_OUTPUT \
         buoyantBoussinesqPimpleFoam -case "$case_dir" -parallel &
 else
     say "buoyantBoussinesqPimpleFoam in $case_dir"

@@ -20,7 +20,10 @@
 //! `up` prepares `DIR/fluid_case` with `prepare_case.sh` (dt and end time from
 //! [run], eps from [coupling], the material from here), builds the adapter
 //! when its library is missing or stale (`build.sh`, output in
-//! `DIR/logs/openfoam-build.log`) and spawns `run_participant.sh` as `fluid`.
+//! `DIR/logs/openfoam-build.log`) and spawns `run_participant.sh` as `fluid`
+//! with `TFSI_FLUID_OUTPUT=DIR`: the adapter writes `DIR/fluid.pvd` and
+//! `DIR/fluid/*.vtu` at the built-in fluid's times (initial state, every
+//! `write_every`-th step, the last step).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -28,6 +31,10 @@ use std::process::{Command, Stdio};
 /// Env var naming the adapter folder (with `prepare_case.sh`,
 /// `run_participant.sh`, `build.sh`), overriding the search.
 pub const ENV_ADAPTER: &str = "TFSI_OPENFOAM_ADAPTER";
+
+/// Env var the adapter reads for the directory of `fluid.pvd` (the run
+/// directory); the bridge's `tfsi_openfoam_bridge::ENV_OUTPUT`.
+pub const ENV_FLUID_OUTPUT: &str = "TFSI_FLUID_OUTPUT";
 
 /// Placeholders the coordinator sets itself from [run], [coupling] and
 /// [fluid.material]; a `[fluid.parameters]` entry must not contradict them.

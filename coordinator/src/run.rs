@@ -309,6 +309,13 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
                 if let (Some(split), "fluid") = (openfoam_split(&prepared), name) {
                     env.push(("TFSI_OPENFOAM_SPLIT".to_string(), split));
                 }
+                if let (Some(_), "fluid") = (&prepared.openfoam, name) {
+                    // The adapter writes DIR/fluid.pvd as the built-in fluid does.
+                    env.push((
+                        crate::openfoam::ENV_FLUID_OUTPUT.to_string(),
+                        dir.display().to_string(),
+                    ));
+                }
                 let log = dir.join("logs").join(format!("{name}.log"));
                 let child = ChildProcess::spawn(name, &exe, &args, &env, &log)?;
                 tracing::info!(
@@ -329,10 +336,17 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
                     };
                     let args: Vec<String> =
                         args.iter().map(|a| a.to_string_lossy().to_string()).collect();
-                    let split = match (openfoam_split(&prepared), *name) {
+                    let mut split = match (openfoam_split(&prepared), *name) {
                         (Some(split), "fluid") => format!("TFSI_OPENFOAM_SPLIT='{split}' "),
                         _ => String::new(),
                     };
+                    if let (Some(_), "fluid") = (&prepared.openfoam, *name) {
+                        split += &format!(
+                            "{}='{}' ",
+                            crate::openfoam::ENV_FLUID_OUTPUT,
+                            dir.display()
+                        );
+                    }
                     format!(
                         "  {ENV_CONNECT}={connect} {ENV_RUN}={run} {ENV_PARTICIPANT}={name} {split}{program} {}",
                         args.join(" ")

@@ -142,6 +142,49 @@ fn run_ok(name: &str, text: &str) -> std::path::PathBuf {
     run
 }
 
+/// A Float64 array of the `<CellData>` (or `<PointData>`) section of a VTU
+/// written by tfsi_mesh (base64, one UInt64 byte count, then the values).
+fn vtu_section_array(vtu: &Path, section: &str, name: &str) -> Vec<f64> {
+    use base64::Engine;
+    let text = std::fs::read_to_string(vtu).unwrap();
+    let open = text
+        .find(&format!("<{section}>"))
+        .unwrap_or_else(|| panic!("{}: no {section}", vtu.display()));
+    let close = text[open..].find(&format!("</{section}>")).unwrap() + open;
+    let part = &text[open..close];
+    let start = part
+        .find(&format!("Name=\"{name}\""))
+        .unwrap_or_else(|| panic!("{}: no {section} array {name}", vtu.display()));
+    let body = part[start..].find('>').unwrap() + start + 1;
+    let end = part[body..].find('<').unwrap() + body;
+    let bytes = base64::engine::general_purpose::STANDARD
+        .decode(part[body..end].trim())
+        .unwrap();
+    bytes[8..]
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .collect()
+}
+
+/// The last entry of the run's fluid.pvd: its VTU, which must hold the
+/// built-in fluid's arrays, as point data and (OpenFOAM) cell data.
+fn last_fluid_vtu(run: &Path) -> (f64, std::path::PathBuf) {
+    let entries = pvd_entries(&run.join("fluid.pvd"));
+    let (t, vtu) = entries.last().expect("a fluid.pvd entry").clone();
+    for name in [
+        "velocity",
+        "pressure",
+        "temperature",
+        "solid_fraction",
+        "penalty_force_density",
+        "penalty_heat_density",
+    ] {
+        vtu_section_array(&vtu, "PointData", name);
+        vtu_section_array(&vtu, "CellData", name);
+    }
+    (t, vtu)
+}
+
 // ---------------------------------------------------------------- 3.1 Couette
 
 const H: f64 = 0.05;
@@ -174,6 +217,60 @@ fn couette_errors(f: &FluidFields) -> (f64, f64) {
         et = et.max((f.temperature[i] - t).abs());
     }
     (eu, et)
+}
+
+/// fluid.pvd of an OpenFOAM Couette run: its cell data are the recorded
+/// fields bit for bit, written at t = 0 and at the end like the built-in
+/// fluid; returns the point-data u error over the channel's vertices and the
+/// plate's force from the penalty force density (sum of density x covered
+/// area).
+fn couette_vtu_errors(run: &Path, recorded: &FluidFields) -> (f64, f64) {
+    let entries = pvd_entries(&run.join("fluid.pvd"));
+    let times: Vec<f64> = entries.iter().map(|e| e.0).collect();
+    assert_eq!(times, [0.0, 1e9], "the initial and the one step");
+    let (_, vtu) = last_fluid_vtu(run);
+    let cell_u = vtu_section_array(&vtu, "CellData", "velocity");
+    let cell_t = vtu_section_array(&vtu, "CellData", "temperature");
+    // 2D vectors are padded to 3 components in VTU.
+    let u2: Vec<f64> = cell_u
+        .chunks_exact(3)
+        .flat_map(|c| [c[0], c[1]])
+        .collect();
+    assert_eq!(u2, recorded.velocity, "cell velocity = the recorded output");
+    assert_eq!(cell_t, recorded.temperature);
+    let points = vtu_array(&vtu, "Points");
+    let point_u = vtu_section_array(&vtu, "PointData", "velocity");
+    let eu = points
+        .chunks_exact(3)
+        .zip(point_u.chunks_exact(3))
+        .filter(|(p, _)| p[1] <= H)
+        .map(|(p, u)| (u[0] - couette_exact(p[1]).0).abs())
+        .fold(0.0, f64::max);
+    // Force on the plate: density (N/m^3) x covered area, over the cells
+    // (areas from the recorded mesh, the same cell order).
+    let record = RunRecord::read(&run.join("run.mcap")).unwrap();
+    let mesh = &record
+        .meshes
+        .iter()
+        .find(|m| m.participant == "fluid")
+        .unwrap()
+        .mesh;
+    let fraction = vtu_section_array(&vtu, "CellData", "solid_fraction");
+    let density = vtu_section_array(&vtu, "CellData", "penalty_force_density");
+    let force: f64 = mesh
+        .iter_cells()
+        .enumerate()
+        .map(|(c, (_, _, nodes, _))| {
+            let p: Vec<[f64; 3]> = nodes.iter().map(|&i| mesh.points[i]).collect();
+            let n = p.len();
+            let area = (0..n)
+                .map(|i| p[i][0] * p[(i + 1) % n][1] - p[(i + 1) % n][0] * p[i][1])
+                .sum::<f64>()
+                / 2.0;
+            density[3 * c] * fraction[c] * area
+        })
+        .sum();
+    (eu, force)
 }
 
 /// The plate's shear force (x) from steps.csv: -mu U / h over 0.1 m.
@@ -215,6 +312,7 @@ fn couette_on_openfoam_matches_the_analytic_profile_and_the_builtin_fluid() {
         return;
     }
     let mut rows = Vec::new();
+    let mut vtu_rows = Vec::new();
     for refine in [1usize, 2] {
         let ny = 20 * refine + 1;
         let foam_text = edit(&openfoam_case("couette"), "NY = 21", &format!("NY = {ny}"));
@@ -243,7 +341,9 @@ fn couette_on_openfoam_matches_the_analytic_profile_and_the_builtin_fluid() {
             pt = pt.max((foam.temperature[*i] - t).abs());
         }
         let force = couette_force(&foam_run);
+        let vtu = couette_vtu_errors(&foam_run, &foam);
         rows.push((refine, fu, ft, bu, bt, pu, pt, force));
+        vtu_rows.push(vtu);
     }
     // mu U / h (mu = 1 Pa s) over the plate's 0.1 m, against the motion.
     let shear = -(U_PLATE / H) * 0.1;
@@ -251,6 +351,18 @@ fn couette_on_openfoam_matches_the_analytic_profile_and_the_builtin_fluid() {
     for (refine, fu, ft, bu, bt, pu, pt, force) in &rows {
         eprintln!(
             "  refine {refine}: OpenFOAM u {fu:.3e} m/s T {ft:.3e} K | built-in u {bu:.3e} m/s T {bt:.3e} K | parity u {pu:.3e} m/s T {pt:.3e} K | OpenFOAM plate force {force:.6e} N/m (exact {shear:.6e})"
+        );
+    }
+    for (refine, (eu_points, penalty_force)) in [1, 2].iter().zip(&vtu_rows) {
+        eprintln!(
+            "  refine {refine} fluid.pvd: point-data u Linf {eu_points:.3e} m/s over the channel's vertices; penalty force density over the plate {penalty_force:.6e} N/m"
+        );
+        // The vertex values are a linear least-squares reconstruction: as
+        // exact as the cell values for this linear profile.
+        assert!(*eu_points < 2e-6, "point data u {eu_points}");
+        assert!(
+            (penalty_force - shear).abs() < 1e-2 * shear.abs(),
+            "penalty force {penalty_force} vs {shear}"
         );
     }
     let (_, fu1, ft1, _, _, pu1, pt1, force1) = rows[0];
@@ -269,6 +381,66 @@ fn couette_on_openfoam_matches_the_analytic_profile_and_the_builtin_fluid() {
             (f - shear).abs() < 1e-2 * shear.abs(),
             "force {f} vs {shear}"
         );
+    }
+}
+
+#[test]
+fn fluid_pvd_is_written_at_the_builtin_fluids_times() {
+    if !openfoam_ready() {
+        return;
+    }
+    // Five transient two-block steps of 0.5 s, every second written: the
+    // initial state, steps 2 and 4, and the last (5) as the built-in fluid
+    // writes them.
+    let every_second = |text: String| edit(&text, "dt = 0.5", "dt = 0.5\nwrite_every = 2");
+    let foam_text = edit(
+        &edit(&openfoam_case("two_blocks"), "end_time = 1e9", "end_time = 2.5"),
+        "dt = 1e9",
+        "dt = 0.5",
+    );
+    let foam_text = edit(
+        &foam_text,
+        "analysis = \"steady\"",
+        "analysis = \"quasi_static\"",
+    );
+    let foam_run = run_ok("two-blocks-openfoam-series", &every_second(foam_text));
+    let builtin_run = run_ok(
+        "two-blocks-builtin-series",
+        &every_second(transient_two_blocks(5)),
+    );
+    let foam = pvd_entries(&foam_run.join("fluid.pvd"));
+    let builtin = pvd_entries(&builtin_run.join("fluid.pvd"));
+    let expected = [0.0, 1.0, 2.0, 2.5];
+    for (entries, who) in [(&foam, "OpenFOAM"), (&builtin, "built-in")] {
+        let times: Vec<f64> = entries.iter().map(|e| e.0).collect();
+        assert_eq!(times.len(), expected.len(), "{who}: {times:?}");
+        for (t, e) in times.iter().zip(expected) {
+            assert!((t - e).abs() < 1e-12, "{who}: {times:?}");
+        }
+    }
+    let names = |entries: &[(f64, std::path::PathBuf)], run: &Path| -> Vec<String> {
+        entries
+            .iter()
+            .map(|e| e.1.strip_prefix(run).unwrap().display().to_string())
+            .collect()
+    };
+    assert_eq!(names(&foam, &foam_run), names(&builtin, &builtin_run));
+    last_fluid_vtu(&foam_run);
+    // Each written step holds that step's accepted fields.
+    let record = RunRecord::read(&foam_run.join("run.mcap")).unwrap();
+    for (step, (_, vtu)) in [0u64, 2, 4, 5].iter().zip(&foam) {
+        let cell_t = vtu_section_array(vtu, "CellData", "temperature");
+        if *step == 0 {
+            assert!(cell_t.iter().all(|&t| t == 305.0), "T_INIT everywhere");
+            continue;
+        }
+        let accepted = record
+            .fields
+            .iter()
+            .filter(|f| f.participant == "fluid" && f.field == "temperature" && f.step == *step)
+            .max_by_key(|f| f.iteration)
+            .unwrap();
+        assert_eq!(cell_t, accepted.values, "step {step}");
     }
 }
 

@@ -29,6 +29,16 @@ int tfsi_bridge_start(uint64_t n_points, const double* points_xy,
                       uint64_t n_cells, const uint64_t* offsets,
                       const uint64_t* nodes, char* err, size_t err_len);
 
+/* Returns 1 if TFSI_FLUID_OUTPUT is set and DIR/fluid.pvd was started with
+   the initial state, 0 if it is unset. */
+int tfsi_bridge_start_output(uint64_t n_cells, const double* velocity,
+                             const double* temperature,
+                             const double* pressure, double t,
+                             uint64_t write_every, double density,
+                             double specific_heat,
+                             double penalty_relaxation_time, char* err,
+                             size_t err_len);
+
 int tfsi_bridge_wait(TfsiRequest* request, uint64_t n_cells, double* chi,
                      double* velocity, double* temperature, double* fraction,
                      char* err, size_t err_len);

@@ -178,6 +178,8 @@ Foam::functionObjects::tfsiCoupling::tfsiCoupling
 :
     fvMeshFunctionObject(name, runTime, dict),
     rho_(1),
+    Cp_(0),
+    penaltyRelaxationTime_(0),
     UName_("U"),
     TName_("T"),
     pName_("p"),
@@ -212,6 +214,7 @@ Foam::functionObjects::tfsiCoupling::tfsiCoupling
     );
 
     startBridge();
+    startOutput();
 
     // The coordinator decides when the run ends (finish); a run that reached
     // endTime would call us in Time::run's "finished" branch, where a rewind
@@ -232,6 +235,12 @@ bool Foam::functionObjects::tfsiCoupling::read(const dictionary& dict)
             << "rho must be positive (kg/m3), got " << rho_
             << exit(FatalIOError);
     }
+    // For the penalty densities of fluid.pvd only (0: not written).
+    Cp_ = dict.lookupOrDefault<scalar>("Cp", 0);
+    penaltyRelaxationTime_ = dict.lookupOrDefault<scalar>
+    (
+        "penaltyRelaxationTime", 0
+    );
     UName_ = dict.lookupOrDefault<word>("U", "U");
     TName_ = dict.lookupOrDefault<word>("T", "T");
     pName_ = dict.lookupOrDefault<word>("p", "p");
@@ -361,6 +370,63 @@ void Foam::functionObjects::tfsiCoupling::startBridge()
     {
         OStringStream msg;
         msg << "cannot start the coupling bridge: " << error.c_str();
+        fail(msg.str());
+    }
+}
+
+
+void Foam::functionObjects::tfsiCoupling::startOutput()
+{
+    const volVectorField& U = mesh_.lookupObject<volVectorField>(UName_);
+    const volScalarField& T = mesh_.lookupObject<volScalarField>(TName_);
+    const volScalarField& p = mesh_.lookupObject<volScalarField>(pName_);
+    const scalarField ux(U.primitiveField().component(vector::X));
+    const scalarField uy(U.primitiveField().component(vector::Y));
+    const scalarField pressure(rho_*p.primitiveField());
+    List<scalar> allUx, allUy, allT, allP;
+    cells_.gather(ux, allUx);
+    cells_.gather(uy, allUy);
+    cells_.gather(T.primitiveField(), allT);
+    cells_.gather(pressure, allP);
+
+    // The VTU series follows the case's writeInterval (timeStep control:
+    // the coordinator's [run] write_every).
+    const label writeEvery = time_.controlDict().lookupOrDefault<label>
+    (
+        "writeInterval", 1
+    );
+    string error;
+    if (Pstream::master())
+    {
+        const label n = cells_.size();
+        std::vector<double> velocity(2*n);
+        for (label i = 0; i < n; ++i)
+        {
+            velocity[2*i] = allUx[i];
+            velocity[2*i + 1] = allUy[i];
+        }
+        char message[messageSize];
+        const int started = tfsi_bridge_start_output
+        (
+            n, velocity.data(), allT.cdata(), allP.cdata(), time_.value(),
+            writeEvery > 0 ? uint64_t(writeEvery) : 0, rho_, Cp_,
+            penaltyRelaxationTime_, message, messageSize
+        );
+        if (started < 0)
+        {
+            error = message;
+        }
+        else if (started == 1)
+        {
+            Info<< "tfsiCoupling: writing fluid.pvd every " << writeEvery
+                << " committed step(s)" << endl;
+        }
+    }
+    Pstream::scatter(error);
+    if (!error.empty())
+    {
+        OStringStream msg;
+        msg << "cannot start the fluid output: " << error.c_str();
         fail(msg.str());
     }
 }

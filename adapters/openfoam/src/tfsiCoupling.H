@@ -74,6 +74,8 @@ class tfsiCoupling
 
     // Settings
     scalar rho_;
+    scalar Cp_;
+    scalar penaltyRelaxationTime_;
     word UName_;
     word TName_;
     word pName_;
@@ -104,6 +106,10 @@ class tfsiCoupling
     Time& time() { return const_cast<Time&>(time_); }
 
     void startBridge();
+
+    //- With TFSI_FLUID_OUTPUT set: start DIR/fluid.pvd (the bridge writes
+    //  it) with the initial fields.
+    void startOutput();
     void saveCheckpoint();
     void restoreCheckpoint();
 

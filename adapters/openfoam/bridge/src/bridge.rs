@@ -4,7 +4,9 @@
 //! channel and waits for its answer. The OpenFOAM thread (the functionObject)
 //! pulls requests with [`Bridge::next_request`] and answers with [`Bridge::reply`].
 
+use std::path::Path;
 use std::sync::mpsc::{self, Receiver, Sender};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
@@ -14,6 +16,7 @@ use tfsi_protocol::{
 };
 
 use crate::cells::FoamCells;
+use crate::output::{CellState, FluidOutput, OutputSettings};
 use crate::BridgeError;
 
 /// Fields the fluid reads, per cell (the fluid-participant contract).
@@ -86,6 +89,12 @@ struct FoamParticipant {
     to_foam: Sender<Request>,
     from_foam: Receiver<Reply>,
     phases: Vec<(String, f64)>,
+    /// The VTU series, once the OpenFOAM thread has started it.
+    output: Arc<Mutex<Option<FluidOutput>>>,
+    /// The state of the last answered advance (OpenFOAM order).
+    advanced: Option<(u64, CellState)>,
+    /// The last committed state: (step, t, state).
+    committed: Option<(u64, f64, CellState)>,
 }
 
 impl FoamParticipant {
@@ -176,6 +185,17 @@ impl FoamParticipant {
     }
 }
 
+fn poisoned() -> String {
+    "the fluid output's state is poisoned (a write panicked)".to_string()
+}
+
+impl FoamParticipant {
+    /// Whether a VTU series is (or may be) written: keep the states for it.
+    fn writes_output(&self) -> bool {
+        self.output.lock().map(|o| o.is_some()).unwrap_or(false)
+    }
+}
+
 impl Participant for FoamParticipant {
     fn registration(&self) -> Register {
         self.registration.clone()
@@ -184,6 +204,8 @@ impl Participant for FoamParticipant {
     fn advance(&mut self, req: &AdvanceRequest) -> Result<Vec<FieldData>, String> {
         let start = Instant::now();
         let inputs = self.inputs(req)?;
+        // Kept for the VTU output (only when one is written).
+        let kept = self.writes_output().then(|| inputs.clone());
         let convert_in = start.elapsed().as_secs_f64();
         let handed = Instant::now();
         let reply = self.send(Request::Advance(inputs))?;
@@ -194,6 +216,20 @@ impl Participant for FoamParticipant {
         };
         let t_out = Instant::now();
         let fields = self.outputs(&outputs)?;
+        if let Some(inputs) = kept {
+            self.advanced = Some((
+                req.step,
+                CellState {
+                    velocity: outputs.velocity,
+                    temperature: outputs.temperature,
+                    pressure: outputs.pressure,
+                    chi: inputs.chi,
+                    solid_velocity: inputs.velocity,
+                    solid_temperature: inputs.temperature,
+                    fraction: inputs.fraction,
+                },
+            ));
+        }
         let convert = convert_in + t_out.elapsed().as_secs_f64();
         self.phases = vec![
             ("openfoam_solve".into(), outputs.solve_seconds),
@@ -209,16 +245,36 @@ impl Participant for FoamParticipant {
 
     fn commit(&mut self, step: u64, t: f64) -> Result<(), String> {
         match self.send(Request::Commit { step, t })? {
-            Reply::Done(r) => r,
-            Reply::Advance(_) => Err("OpenFOAM answered a commit as an advance".into()),
+            Reply::Done(r) => r?,
+            Reply::Advance(_) => return Err("OpenFOAM answered a commit as an advance".into()),
         }
+        if let Some((s, state)) = self.advanced.take() {
+            if s == step {
+                self.committed = Some((step, t, state));
+            }
+        }
+        let mut guard = self.output.lock().map_err(|_| poisoned())?;
+        if let (Some(out), Some((s, t, state))) = (guard.as_mut(), &self.committed) {
+            if *s == step && out.due(step) {
+                out.write(step, *t, state).map_err(|e| e.to_string())?;
+            }
+        }
+        Ok(())
     }
 
     fn finish(&mut self) -> Result<(), String> {
         match self.send(Request::Finish)? {
-            Reply::Done(r) => r,
-            Reply::Advance(_) => Err("OpenFOAM answered finish as an advance".into()),
+            Reply::Done(r) => r?,
+            Reply::Advance(_) => return Err("OpenFOAM answered finish as an advance".into()),
         }
+        // As the built-in fluid: the last committed step is always written.
+        let mut guard = self.output.lock().map_err(|_| poisoned())?;
+        if let (Some(out), Some((step, t, state))) = (guard.as_mut(), &self.committed) {
+            if out.last_written() != Some(*step) {
+                out.write(*step, *t, state).map_err(|e| e.to_string())?;
+            }
+        }
+        Ok(())
     }
 
     fn phase_timings(&self) -> Vec<(String, f64)> {
@@ -239,6 +295,8 @@ pub struct Bridge {
     serve: Option<JoinHandle<Result<ServeSummary, ProtocolError>>>,
     pending: Option<Pending>,
     n_cells: usize,
+    cells: FoamCells,
+    output: Arc<Mutex<Option<FluidOutput>>>,
 }
 
 impl Bridge {
@@ -265,12 +323,16 @@ impl Bridge {
         let (to_foam, requests) = mpsc::channel();
         let (replies, from_foam) = mpsc::channel();
         let n_cells = cells.n_cells();
+        let output = Arc::new(Mutex::new(None));
         let participant = FoamParticipant {
             registration,
-            cells,
+            cells: cells.clone(),
             to_foam,
             from_foam,
             phases: Vec::new(),
+            output: output.clone(),
+            advanced: None,
+            committed: None,
         };
         let (run, name) = (run.to_string(), name.to_string());
         let serve = std::thread::Builder::new()
@@ -283,7 +345,35 @@ impl Bridge {
             serve: Some(serve),
             pending: None,
             n_cells,
+            cells,
+            output,
         })
+    }
+
+    /// Start the VTU series `dir/fluid.pvd` and write `initial` (OpenFOAM
+    /// order, no solid yet) as step 0 at time `t`; later committed steps are
+    /// written as `settings` say, from the serve thread.
+    pub fn start_output(
+        &mut self,
+        dir: &Path,
+        settings: OutputSettings,
+        t: f64,
+        initial: &CellState,
+    ) -> Result<(), BridgeError> {
+        let mut out = FluidOutput::new(dir, &self.cells, settings)?;
+        out.write(0, t, initial)?;
+        tracing::info!("fluid output: {}", out.pvd_path().display());
+        let mut guard = self
+            .output
+            .lock()
+            .map_err(|_| BridgeError::Output(poisoned()))?;
+        if guard.is_some() {
+            return Err(BridgeError::Usage(
+                "the fluid output is already started".to_string(),
+            ));
+        }
+        *guard = Some(out);
+        Ok(())
     }
 
     /// [`Bridge::start`] with the run, name and endpoints from the

@@ -9,6 +9,7 @@ use std::sync::Mutex;
 
 use crate::bridge::{AdvanceOutputs, Bridge, Reply, Request, DIM};
 use crate::cells::from_polygons;
+use crate::output::{CellState, OutputSettings, ENV_OUTPUT};
 
 static BRIDGE: Mutex<Option<Bridge>> = Mutex::new(None);
 
@@ -108,6 +109,67 @@ pub unsafe extern "C" fn tfsi_bridge_start(
     })();
     match result {
         Ok(()) => 0,
+        Err(m) => {
+            write_message(err, err_len, &m);
+            TFSI_ERROR
+        }
+    }
+}
+
+/// If `TFSI_FLUID_OUTPUT` names a directory, start `DIR/fluid.pvd` and
+/// write the initial state (velocity 2 n_cells, temperature (K) and pressure
+/// (Pa) n_cells each, OpenFOAM order) at time `t`; afterwards every
+/// `write_every`-th committed step and the last one are written. `density`
+/// (kg/m³), `specific_heat` (J/(kg K)) and `penalty_relaxation_time` (s)
+/// scale the penalty densities (0: not written). Returns 1 if a series was
+/// started, 0 if the variable is unset.
+///
+/// # Safety
+/// Arrays as described, `err` with `err_len` writable bytes.
+#[no_mangle]
+pub unsafe extern "C" fn tfsi_bridge_start_output(
+    n_cells: u64,
+    velocity: *const f64,
+    temperature: *const f64,
+    pressure: *const f64,
+    t: f64,
+    write_every: u64,
+    density: f64,
+    specific_heat: f64,
+    penalty_relaxation_time: f64,
+    err: *mut c_char,
+    err_len: usize,
+) -> i32 {
+    let n = n_cells as usize;
+    let result = (|| -> Result<i32, String> {
+        let Some(dir) = std::env::var_os(ENV_OUTPUT).filter(|d| !d.is_empty()) else {
+            return Ok(0);
+        };
+        let initial = CellState::fluid_only(
+            slice(velocity, DIM * n)?.to_vec(),
+            slice(temperature, n)?.to_vec(),
+            slice(pressure, n)?.to_vec(),
+        );
+        let settings = OutputSettings {
+            write_every,
+            density,
+            specific_heat,
+            penalty_relaxation_time,
+        };
+        with_bridge(|b| {
+            if b.n_cells() != n {
+                return Err(format!(
+                    "initial state for {n} cells, the bridge registered {}",
+                    b.n_cells()
+                ));
+            }
+            b.start_output(std::path::Path::new(&dir), settings, t, &initial)
+                .map_err(|e| e.to_string())
+        })?;
+        Ok(1)
+    })();
+    match result {
+        Ok(k) => k,
         Err(m) => {
             write_message(err, err_len, &m);
             TFSI_ERROR

@@ -6,14 +6,17 @@
 //! - [`cells`]: OpenFOAM's one-cell-thick cells as a 2D `tfsi_mesh::Mesh`;
 //! - [`bridge`]: the [`tfsi_protocol::Participant`] on a background thread
 //!   that hands each request to the OpenFOAM thread and waits for its answer;
+//! - [`output`]: the fluid's ParaView series (`fluid.pvd`), as the built-in fluid writes it;
 //! - [`ffi`]: the C ABI the functionObject calls.
 
 pub mod bridge;
 pub mod cells;
 pub mod ffi;
+pub mod output;
 
 pub use bridge::{AdvanceInputs, AdvanceOutputs, Bridge, Reply, Request, DIM, READS, WRITES};
 pub use cells::{from_polygons, FoamCells};
+pub use output::{CellState, FluidOutput, OutputSettings, ENV_OUTPUT};
 
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeError {
@@ -25,6 +28,8 @@ pub enum BridgeError {
     InvalidInput(String),
     #[error("coupling session: {0}")]
     Session(String),
+    #[error("fluid output (fluid.pvd): {0}")]
+    Output(String),
     #[error("bridge used out of order: {0}")]
     Usage(String),
 }
