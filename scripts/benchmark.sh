@@ -8,7 +8,10 @@
 # Runs go to runs/benchmarks/<benchmark>/<backend>_<resolution>[/<regime>]/
 # (run.mcap, steps.csv, VTU series, logs, wall_seconds.txt); figures and
 # tables (PNG, .md, .csv) to docs/figures/<benchmark>/ (builtin, medium) or
-# docs/figures/<benchmark>/<backend>_<resolution>/ otherwise. The default
+# docs/figures/<benchmark>/<backend>_<resolution>/ otherwise; when both
+# backends have run at a resolution, both on the same axes in
+# docs/figures/<benchmark>/backends_<resolution>/ (and for flow_regimes the
+# levels run of a backend in <backend>_resolutions/). The default
 # resolution is medium (production), except for asperities, whose default
 # `all` runs coarse, medium and fine for the convergence study.
 # --figures-only redraws from existing runs. CARGO_TARGET_DIR is honoured;
@@ -17,7 +20,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/setup.sh
 
-usage() { sed -n 2,15p "$0" >&2; exit 2; }
+usage() { sed -n 2,18p "$0" >&2; exit 2; }
 [ $# -ge 1 ] || usage
 bench=$1; shift
 backend=builtin; resolution=; figures_only=0
@@ -64,6 +67,12 @@ run_one() { # case_file run_dir resolution
     "$bin/coordinator" up --quiet --output "$dir" "$dir.toml"
     end=$(date +%s.%N)
     python3 -c "print(f'{$end - $start:.1f}')" > "$dir/wall_seconds.txt"
+    # An OpenFOAM fluid that writes no fluid.pvd itself: the record holds its
+    # cell fields at every accepted step; export them and point fluid.pvd there.
+    if [ ! -f "$dir/fluid.pvd" ] && [ -f "$dir/run.mcap" ]; then
+        "$bin/coordinator" replay "$dir/run.mcap" --export "$dir/export" >"$dir/logs/export.log" 2>&1
+        sed 's|file="fluid/|file="export/fluid/|' "$dir/export/fluid.pvd" > "$dir/fluid.pvd"
+    fi
 }
 
 setup_plotting
@@ -91,16 +100,39 @@ figures() { # resolution -> output dir
     [ "$backend" != builtin ] || [ "$1" != medium ] && out=$out/${backend}_$1
     mkdir -p "$out"; echo "$out"
 }
+# Both backends on the same axes when the other one's run at this resolution
+# exists (docs/figures/<benchmark>/backends_<resolution>/).
+compare_backends() { # resolution -> the builtin and openfoam run (set) dirs, or nothing
+    local res=$1 marker=$2
+    [ -e "$runs/builtin_$res/$marker" ] && [ -e "$runs/openfoam_$res/$marker" ] || return 0
+    local out=docs/figures/$bench/backends_$res
+    mkdir -p "$out"
+    echo "$out $runs/builtin_$res $runs/openfoam_$res"
+}
 case $bench in
     couette|two_blocks)
         for res in $resolutions; do
             python3 scripts/figures/$bench.py "$runs/${backend}_$res" "$(figures "$res")"
+            set -- $(compare_backends "$res" fluid.pvd)
+            [ $# = 0 ] || python3 scripts/figures/$bench.py --compare "$@"
         done ;;
     flow_regimes)
         for res in $resolutions; do
             d=$runs/${backend}_$res
             python3 scripts/figures/flow_regimes.py "$(figures "$res")" "$d/slow" "$d/moderate" "$d/fast"
-        done ;;
+            set -- $(compare_backends "$res" fast/fluid.pvd)
+            [ $# = 0 ] || python3 scripts/figures/flow_regimes.py --compare "$@"
+        done
+        # The resolution study of this backend, over the levels that exist.
+        sets=()
+        for res in coarse medium fine; do
+            [ -f "$runs/${backend}_$res/fast/fluid.pvd" ] && sets+=("$runs/${backend}_$res")
+        done
+        if [ ${#sets[@]} -ge 2 ]; then
+            out=docs/figures/$bench/${backend}_resolutions
+            mkdir -p "$out"
+            python3 scripts/figures/flow_regimes.py --compare "$out" "${sets[@]}"
+        fi ;;
     asperities)
         out=docs/figures/asperities
         [ "$backend" != builtin ] && out=$out/$backend

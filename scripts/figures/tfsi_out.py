@@ -64,19 +64,20 @@ def cell_centres(mesh):
 
 
 def sample(mesh, field):
-    """(points [n, 3], values): a field's nodal values at the mesh points, or,
-    when it is cell data (the OpenFOAM fluid), its cell values at the cell
-    centres."""
-    if field in mesh.point_data:
-        return mesh.points, np.asarray(mesh.point_data[field])
+    """(points [n, 3], values): a field's cell values at the cell centres when
+    it is cell data (the OpenFOAM fluid: its own unknowns; the point data it
+    also writes are a reconstruction), else its nodal values at the points
+    (the built-in fluid's unknowns)."""
     if field in mesh.cell_data:
         return cell_centres(mesh), np.concatenate([np.asarray(v) for v in mesh.cell_data[field]])
+    if field in mesh.point_data:
+        return mesh.points, np.asarray(mesh.point_data[field])
     raise SystemExit(f"no field `{field}` in the output (point data: {sorted(mesh.point_data)}, "
                      f"cell data: {sorted(mesh.cell_data)})")
 
 
 def is_cell_data(mesh, field):
-    return field not in mesh.point_data and field in mesh.cell_data
+    return field in mesh.cell_data
 
 
 def line(mesh, axis, value, field, component=None, tol=None):
