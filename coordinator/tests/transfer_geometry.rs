@@ -270,3 +270,50 @@ fn errors_name_the_participant_and_the_cell() {
     );
     assert!(t.backward(&[1.0; 3], 1).is_err());
 }
+
+/// Benchmark 3.3's Gmsh asperities on fluid grids whose lines coincide with
+/// the solid's cell edges (160 x 20) and on grids that cut through them
+/// (161 x 20): the overlap is the two asperities' exact area 2 x 2e-3 x 3e-4
+/// m^2, and no cell is more than covered. Gmsh's transfinite nodes lie
+/// 3e-16 m off the grid lines; the clip once extrapolated there and gave
+/// 1.20625e-6 m^2 on the matching grid, one cell 1.44 times its own area.
+#[test]
+fn gmsh_nodes_on_matching_fluid_grid_lines_give_the_exact_overlap() {
+    let solid = tfsi_mesh::io::gmsh::read_msh(std::path::Path::new(
+        "../cases/flow_regimes/asperities_medium.msh",
+    ))
+    .unwrap();
+    let exact = 2.0 * 2e-3 * 3e-4;
+    for nx in [160usize, 161] {
+        let fluid = rectangle([0.0, 0.0], [8e-3, 1e-3], nx, 20, Shape::Quad).unwrap();
+        let cell_area = 8e-3 / nx as f64 * 1e-3 / 20.0;
+        let t = Transfer::new(
+            FluidDomain::Mesh(&fluid),
+            &solid,
+            opts(FluidSpace::CellConstant),
+        )
+        .unwrap();
+        let total = total_weight(&t);
+        assert!(
+            (total - exact).abs() < 1e-12 * exact,
+            "{nx} x 20 cells: overlap {total:e} m^2, exact {exact:e}"
+        );
+        for (c, w) in t.weight().iter().enumerate() {
+            assert!(
+                *w <= cell_area * (1.0 + 1e-10),
+                "{nx} x 20 cells: cell {c} overlap {w:e} > its area {cell_area:e}"
+            );
+        }
+        // The nodal (Q1) space: chi is a fraction of each node's hat.
+        let t = Transfer::new(FluidDomain::Mesh(&fluid), &solid, opts(FluidSpace::Nodal)).unwrap();
+        let total = total_weight(&t);
+        assert!(
+            (total - exact).abs() < 1e-12 * exact,
+            "{nx} x 20 nodes: overlap {total:e} m^2, exact {exact:e}"
+        );
+        assert!(
+            t.chi().iter().all(|&c| c <= 1.0 + 1e-10),
+            "{nx}: chi above 1"
+        );
+    }
+}

@@ -6,7 +6,7 @@ use std::time::Instant;
 use faer::sparse::{SparseRowMat, Triplet};
 use rayon::prelude::*;
 use tfsi_mesh::geometry::polyhedron::Faces;
-use tfsi_mesh::geometry::{clip_convex_polygon, BoxTree, Point2, SimplexRule};
+use tfsi_mesh::geometry::{clip_convex_polygon, clip_tolerance, BoxTree, Point2, SimplexRule};
 use tfsi_mesh::sparse::Csr;
 
 use super::cells::CellSet;
@@ -224,7 +224,11 @@ fn solid_cell(
                 pieces += 1;
             }
         } else {
-            let tol = 1e-12 * solid.boxes[s].extent().max(fluid.boxes[f].extent());
+            let (sb, fb) = (&solid.boxes[s], &fluid.boxes[f]);
+            let tol = clip_tolerance(
+                sb.extent().max(fb.extent()),
+                sb.magnitude().max(fb.magnitude()),
+            );
             solid
                 .faces(s)
                 .clip_by_planes(fluid.planes(f), tol, faces, faces_tmp, cap);

@@ -59,6 +59,13 @@ impl Aabb {
             .map(|d| self.max[d] - self.min[d])
             .fold(0.0, f64::max)
     }
+
+    /// Largest absolute coordinate of the box.
+    pub fn magnitude(&self) -> f64 {
+        (0..3)
+            .map(|d| self.max[d].abs().max(self.min[d].abs()))
+            .fold(0.0, f64::max)
+    }
 }
 
 #[derive(Debug, Clone)]

@@ -24,6 +24,19 @@ pub use pieces::SimplexRule;
 pub use polygon::{clip_convex_polygon, extent as polygon_extent, polygon_area, Point2};
 pub use polyhedron::{ConvexPolyhedron, Plane};
 
+/// Distance within which a point counts as on a clipping line or plane.
+///
+/// It must exceed the round-off already in the coordinates, or a face that
+/// lies on a clipping plane is classified partly in and partly out and its
+/// piece is counted twice. That round-off scales with the coordinates'
+/// magnitude, not with the cell: Gmsh's transfinite nodes near x = 4.6e-3 m
+/// sit 3e-16 m off their grid lines, 6e-12 of a 5e-5 m cell. `extent` is the
+/// cells' size, `magnitude` their largest absolute coordinate.
+#[inline]
+pub fn clip_tolerance(extent: f64, magnitude: f64) -> f64 {
+    1e-12 * extent.max(magnitude)
+}
+
 #[inline]
 pub(crate) fn sub3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]

@@ -31,12 +31,17 @@ pub fn extent(p: &[Point2]) -> f64 {
     (hi[0] - lo[0]).max(hi[1] - lo[1])
 }
 
+/// Largest absolute coordinate of the points.
+fn magnitude(p: &[Point2]) -> f64 {
+    p.iter().flatten().fold(0.0, |m, v| m.max(v.abs()))
+}
+
 /// Intersect the convex polygon `subject` with the convex polygon `clip`
 /// (both counter-clockwise) into `out`; `scratch` is reused storage.
 ///
-/// Points within a relative distance of 1e-12 of a clip edge count as
-/// inside, so polygons that share an edge or a vertex give an empty or
-/// zero-area result instead of spurious slivers or NaN. Consecutive
+/// Points within [`super::clip_tolerance`] of a clip edge count as inside,
+/// so polygons that share an edge or a vertex give an empty or zero-area
+/// result instead of spurious slivers or NaN. Consecutive
 /// duplicate points are removed. Returns the area of the result (>= 0 up
 /// to round-off); `out` has fewer than three points when they do not overlap.
 pub fn clip_convex_polygon(
@@ -48,7 +53,7 @@ pub fn clip_convex_polygon(
     out.clear();
     out.extend_from_slice(subject);
     let scale = extent(subject).max(extent(clip));
-    let tol = 1e-12 * scale;
+    let tol = super::clip_tolerance(scale, magnitude(subject).max(magnitude(clip)));
     let nc = clip.len();
     for e in 0..nc {
         if out.len() < 3 {
@@ -80,6 +85,11 @@ pub fn clip_convex_polygon(
                 } else {
                     (cur, dcur, prev, dprev)
                 };
+                // A point inside only by the tolerance (-tol <= dp < 0)
+                // counts as on the edge: with its own distance the ratio
+                // would be negative and extrapolate past p (Gmsh's vertices
+                // are off their lines by ~1e-11 of a cell, more than tol).
+                let dp = dp.max(0.0);
                 let t = dp / (dp - dq);
                 push_distinct(
                     out,
@@ -188,5 +198,59 @@ mod tests {
         let tri = vec![[0.2, 0.2], [0.8, 0.2], [0.2, 0.8]];
         let a = clip_convex_polygon(&tri, &square(0.0, 0.0, 1.0), &mut out, &mut s);
         assert!((a - 0.18).abs() < 1e-15);
+    }
+
+    /// Corners moved off the grid lines by a few 1e-12 of the cell (as
+    /// Gmsh's transfinite nodes are, more than the clip's tolerance): the
+    /// pieces cut by the nine cells around must add up to the subject's
+    /// area and stay inside their cells. Before the fix a corner inside
+    /// only by the tolerance extrapolated its edge's intersection and the
+    /// total grew by up to 44 %.
+    #[test]
+    fn perturbed_corners_on_grid_lines_conserve_area() {
+        let h = 5e-5;
+        let x0 = 91.0 * h;
+        let offsets = [
+            [
+                -2.9e-16, 0.0, -3.7e-16, 0.0, -2.4e-16, -5.9e-20, -2.1e-17, -5.3e-20,
+            ],
+            [
+                4.1e-16, -3.3e-16, -2.0e-17, 2.6e-16, 3.9e-16, 1.1e-16, -2.5e-16, -4.4e-16,
+            ],
+            [
+                -1.0e-17, 3.0e-16, 2.9e-16, -1.0e-17, -3.0e-16, -2.9e-16, 1.0e-17, 3.0e-16,
+            ],
+        ];
+        let (mut out, mut s) = (Vec::new(), Vec::new());
+        for off in offsets {
+            let subject: Vec<Point2> = square(x0, 0.0, h)
+                .iter()
+                .enumerate()
+                .map(|(k, p)| [p[0] + off[2 * k], p[1] + off[2 * k + 1]])
+                .collect();
+            let mut total = 0.0;
+            for i in -1..=1 {
+                for j in -1..=1 {
+                    let cell = square(x0 + i as f64 * h, j as f64 * h, h);
+                    let a = clip_convex_polygon(&subject, &cell, &mut out, &mut s);
+                    let slack = 1e-11 * h;
+                    for q in &out {
+                        assert!(
+                            q[0] >= cell[0][0] - slack
+                                && q[0] <= cell[2][0] + slack
+                                && q[1] >= cell[0][1] - slack
+                                && q[1] <= cell[2][1] + slack,
+                            "piece point {q:?} outside cell ({i}, {j})"
+                        );
+                    }
+                    total += a;
+                }
+            }
+            let expect = polygon_area(&subject);
+            assert!(
+                (total - expect).abs() <= 1e-12 * expect,
+                "pieces {total:e}, subject {expect:e}"
+            );
+        }
     }
 }

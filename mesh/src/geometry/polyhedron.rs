@@ -219,6 +219,10 @@ impl Faces {
                     } else {
                         (cur, dcur, prev, dprev)
                     };
+                    // A point inside only by the tolerance (0 < dp <= tol)
+                    // counts as on the plane: with its own distance the
+                    // ratio would be negative and extrapolate past p.
+                    let dp = dp.min(0.0);
                     let t = dp / (dp - dq);
                     let x = [
                         p[0] + t * (q[0] - p[0]),
@@ -445,5 +449,62 @@ mod tests {
             v[2] = 0.0;
         }
         assert!(flat.validate().is_err());
+    }
+
+    /// A cube whose corners sit up to 3e-16 m off the grid planes, the
+    /// round-off of coordinates near 4.6e-3 m (6e-12 of its size): the 27
+    /// cells around cut it into pieces whose volumes add up to its own. With
+    /// a tolerance of 1e-12 of the cell instead, below that round-off, its
+    /// faces on the planes came out partly in, partly out, and the pieces
+    /// added up to 1.28 times the cube.
+    #[test]
+    fn perturbed_corners_on_grid_planes_conserve_volume() {
+        let h = 5e-5;
+        let lo = [91.0 * h, 0.0, 0.0];
+        let mut v = Vec::new();
+        for (k, r) in CellKind::Hex8.reference_nodes().iter().enumerate() {
+            let wobble = |d: usize| {
+                let s = ((k * 3 + d) % 5) as f64 - 2.0; // -2..2
+                s * 1.5e-16 - if (k + d).is_multiple_of(2) { 1e-17 } else { 0.0 }
+            };
+            v.push([
+                lo[0] + h * 0.5 * (r[0] + 1.0) + wobble(0),
+                lo[1] + h * 0.5 * (r[1] + 1.0) + wobble(1),
+                lo[2] + h * 0.5 * (r[2] + 1.0) + wobble(2),
+            ]);
+        }
+        let subject = ConvexPolyhedron::from_cell(CellKind::Hex8, &v);
+        let tol = super::super::clip_tolerance(h, lo[0] + 2.0 * h);
+        let (mut out, mut s, mut cap) = (Faces::default(), Faces::default(), Vec::new());
+        let mut total = 0.0;
+        for i in -1..=1 {
+            for j in -1..=1 {
+                for k in -1..=1 {
+                    let cell = cube(
+                        [
+                            lo[0] + i as f64 * h,
+                            lo[1] + j as f64 * h,
+                            lo[2] + k as f64 * h,
+                        ],
+                        h,
+                    );
+                    subject.to_faces().clip_by_planes(
+                        &cell.planes(),
+                        tol,
+                        &mut out,
+                        &mut s,
+                        &mut cap,
+                    );
+                    if !out.is_empty() {
+                        total += out.volume();
+                    }
+                }
+            }
+        }
+        let expect = subject.volume();
+        assert!(
+            (total - expect).abs() <= 1e-11 * expect,
+            "pieces {total:e}, subject {expect:e}"
+        );
     }
 }
