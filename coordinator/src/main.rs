@@ -13,7 +13,8 @@ use clap::{Parser, Subcommand};
     long_about = "Couple the thermo-elastic solid and the fluid by the fictitious-domain method.\n\n\
         Typical use:\n  coordinator check cases/couette/tfsi.toml\n  coordinator up cases/couette/tfsi.toml\n  \
         coordinator replay runs/couette/run.mcap\n  coordinator replay runs/couette/run.mcap --export runs/couette/replay\n  \
-        coordinator replay runs/couette/run.mcap --redrive fluid"
+        coordinator replay runs/couette/run.mcap --redrive fluid\n  \
+        coordinator replay runs/couette/run.mcap --redrive fluid --config cases/couette/tfsi_openfoam.toml --tolerance 1e-5"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -60,6 +61,12 @@ enum Command {
         /// (default: <run dir>/redrive/<participant>).
         #[arg(long, value_name = "DIR", requires = "redrive")]
         redrive_output: Option<PathBuf>,
+        /// Re-drive the fluid on another backend: the `[fluid]` of this case
+        /// file (backend = "openfoam"), fed the recorded solid state through
+        /// a transfer to its own mesh, its outputs compared with the
+        /// recorded ones averaged over its cells.
+        #[arg(long, value_name = "TFSI_TOML", requires = "redrive")]
+        config: Option<PathBuf>,
     },
 }
 
@@ -106,6 +113,7 @@ fn main() -> ExitCode {
             redrive,
             tolerance,
             redrive_output,
+            config,
         } => replay(
             &record,
             export.as_deref(),
@@ -114,6 +122,7 @@ fn main() -> ExitCode {
                 output: redrive_output,
                 ..tfsi_coordinator::redrive::RedriveOptions::new(&p)
             }),
+            config.as_deref(),
         ),
     };
     match result {
@@ -129,6 +138,7 @@ fn replay(
     path: &std::path::Path,
     export: Option<&std::path::Path>,
     redrive: Option<tfsi_coordinator::redrive::RedriveOptions>,
+    backend_config: Option<&std::path::Path>,
 ) -> Result<(), String> {
     use tfsi_coordinator::record::{export_vtu, summary, RunRecord};
     let record = RunRecord::read(path).map_err(|e| e.to_string())?;
@@ -146,15 +156,26 @@ fn replay(
                 options.tolerance
             ));
         }
-        let report = tfsi_coordinator::redrive::redrive_with(
-            &record,
-            &tfsi_coordinator::redrive::RecordedInputs {
-                record: &record,
-                participant: options.participant.clone(),
-            },
-            &options,
-        )
-        .map_err(|e| e.to_string())?;
+        let report = match backend_config {
+            None => tfsi_coordinator::redrive::redrive_with(
+                &record,
+                &mut tfsi_coordinator::redrive::RecordedInputs {
+                    record: &record,
+                    participant: options.participant.clone(),
+                },
+                &options,
+            )
+            .map_err(|e| e.to_string())?,
+            Some(config) => {
+                let (report, rebuilt) =
+                    tfsi_coordinator::redrive::redrive_openfoam(&record, config, &options)
+                        .map_err(|e| e.to_string())?;
+                eprintln!(
+                    "coupling iterates rebuilt from the record: the recorded fluid's inputs reproduced to {rebuilt:.1e} (relative)"
+                );
+                report
+            }
+        };
         println!("\n{report}");
         if !report.passed() {
             return Err(format!(

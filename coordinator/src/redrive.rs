@@ -70,6 +70,10 @@ pub struct RedriveOptions {
     /// (default: the recorded `[network]` values, else 60 and 600).
     pub register_timeout: Option<f64>,
     pub advance_timeout: Option<f64>,
+    /// Judge by the accepted iterations only (a fluid on another backend:
+    /// the intermediate iterates are rough fields, which two discretisations
+    /// take up differently; both are reported).
+    pub accepted_only: bool,
 }
 
 impl RedriveOptions {
@@ -80,6 +84,7 @@ impl RedriveOptions {
             output: None,
             register_timeout: None,
             advance_timeout: None,
+            accepted_only: false,
         }
     }
 }
@@ -96,6 +101,10 @@ pub struct FieldDifference {
     pub max_recorded: f64,
     /// (step, iteration) of the largest difference.
     pub worst_at: (u64, u64),
+    /// max |new − recorded| and max |recorded| over the accepted iterations
+    /// only (the last of each accepted step).
+    pub accepted_max_abs: f64,
+    pub accepted_max_recorded: f64,
 }
 
 impl FieldDifference {
@@ -105,6 +114,15 @@ impl FieldDifference {
             0.0
         } else {
             self.max_abs / self.max_recorded
+        }
+    }
+
+    /// [`relative`](Self::relative) over the accepted iterations.
+    pub fn accepted_relative(&self) -> f64 {
+        if self.accepted_max_abs == 0.0 {
+            0.0
+        } else {
+            self.accepted_max_abs / self.accepted_max_recorded
         }
     }
 }
@@ -120,6 +138,8 @@ pub struct RedriveReport {
     /// not recorded (not compared).
     pub not_compared: Vec<String>,
     pub tolerance: f64,
+    /// Whether `passed` looks at the accepted iterations only.
+    pub accepted_only: bool,
     pub seconds: f64,
     pub output: PathBuf,
 }
@@ -127,9 +147,13 @@ pub struct RedriveReport {
 impl RedriveReport {
     /// Whether every compared field is within the tolerance.
     pub fn passed(&self) -> bool {
-        self.differences
-            .iter()
-            .all(|d| d.relative() <= self.tolerance)
+        self.differences.iter().all(|d| {
+            if self.accepted_only {
+                d.accepted_relative() <= self.tolerance
+            } else {
+                d.relative() <= self.tolerance
+            }
+        })
     }
 }
 
@@ -147,19 +171,28 @@ impl std::fmt::Display for RedriveReport {
         let mut table = String::new();
         let _ = writeln!(
             table,
-            "{:>24}  {:>10}  {:>12}  {:>12}  {:>12}  {:>14}",
-            "field", "iterations", "max_abs", "max_recorded", "relative", "worst (step, it)"
+            "{:>24}  {:>10}  {:>12}  {:>12}  {:>12}  {:>14}  {:>16}  {:>19}",
+            "field",
+            "iterations",
+            "max_abs",
+            "max_recorded",
+            "relative",
+            "worst (step, it)",
+            "accepted max_abs",
+            "accepted relative"
         );
         for d in &self.differences {
             let _ = writeln!(
                 table,
-                "{:>24}  {:>10}  {:>12.4e}  {:>12.4e}  {:>12.4e}  {:>14}",
+                "{:>24}  {:>10}  {:>12.4e}  {:>12.4e}  {:>12.4e}  {:>14}  {:>16.4e}  {:>19.4e}",
                 d.field,
                 d.iterations,
                 d.max_abs,
                 d.max_recorded,
                 d.relative(),
                 format!("({}, {})", d.worst_at.0, d.worst_at.1),
+                d.accepted_max_abs,
+                d.accepted_relative(),
             );
         }
         f.write_str(&table)?;
@@ -168,13 +201,18 @@ impl std::fmt::Display for RedriveReport {
         }
         write!(
             f,
-            "{} (relative tolerance {:.1e})",
+            "{} (relative tolerance {:.1e}{})",
             if self.passed() {
                 "outputs reproduced"
             } else {
                 "OUTPUTS DIFFER"
             },
-            self.tolerance
+            self.tolerance,
+            if self.accepted_only {
+                ", on the accepted iterations"
+            } else {
+                ""
+            }
         )
     }
 }
@@ -182,9 +220,16 @@ impl std::fmt::Display for RedriveReport {
 /// Where a re-driven participant's inputs come from, and what its outputs
 /// are compared against, per recorded (step, iteration).
 pub trait InputSource {
-    /// The inputs to send, one per name the participant reads.
+    /// Called once with the re-driven participant's registration, before the
+    /// first `inputs` (a source for another backend builds its transfer to
+    /// the registered mesh here).
+    fn registered(&mut self, _registration: &Register) -> Result<(), RedriveError> {
+        Ok(())
+    }
+    /// The inputs to send, one per name the participant reads (called once
+    /// per recorded iteration, in record order).
     fn inputs(
-        &self,
+        &mut self,
         step: u64,
         iteration: u64,
         reads: &[String],
@@ -192,7 +237,7 @@ pub trait InputSource {
     /// The reference outputs among `writes`; a written field with no
     /// reference is left out (and reported as not compared).
     fn expected(
-        &self,
+        &mut self,
         step: u64,
         iteration: u64,
         writes: &[String],
@@ -207,7 +252,7 @@ pub struct RecordedInputs<'r> {
 
 impl InputSource for RecordedInputs<'_> {
     fn inputs(
-        &self,
+        &mut self,
         step: u64,
         iteration: u64,
         reads: &[String],
@@ -221,7 +266,7 @@ impl InputSource for RecordedInputs<'_> {
     }
 
     fn expected(
-        &self,
+        &mut self,
         step: u64,
         iteration: u64,
         writes: &[String],
@@ -326,30 +371,70 @@ pub fn redrive(
     options: &RedriveOptions,
 ) -> Result<RedriveReport, RedriveError> {
     let record = RunRecord::read(record_path)?;
-    let source = RecordedInputs {
+    let mut source = RecordedInputs {
         record: &record,
         participant: options.participant.clone(),
     };
-    redrive_with(&record, &source, options)
+    redrive_with(&record, &mut source, options)
 }
 
-/// Re-drive with inputs from any [`InputSource`] (see the module docs).
+/// Re-drive with inputs from any [`InputSource`] (see the module docs),
+/// the participant started from its prepared config in the run directory.
 pub fn redrive_with(
     record: &RunRecord,
-    source: &dyn InputSource,
+    source: &mut dyn InputSource,
     options: &RedriveOptions,
+) -> Result<RedriveReport, RedriveError> {
+    let run_dir = record_dir(record);
+    let (program, config) = participant_launch(&run_dir, &options.participant)?;
+    redrive_launched(record, source, options, &|out_dir: &Path| {
+        Ok(Launcher::Builtin {
+            program,
+            config: config.clone(),
+            output: out_dir.to_path_buf(),
+        })
+    })
+}
+
+fn record_dir(record: &RunRecord) -> PathBuf {
+    record
+        .path
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// How the re-driven participant is started.
+enum Launcher {
+    /// A binary of this build: `program participant CONFIG --output DIR`.
+    Builtin {
+        program: &'static str,
+        config: PathBuf,
+        output: PathBuf,
+    },
+    /// A script (the OpenFOAM adapter's run_participant.sh) with its
+    /// arguments and extra environment.
+    Script {
+        program: PathBuf,
+        args: Vec<std::ffi::OsString>,
+        env: Vec<(String, String)>,
+    },
+}
+
+type LaunchFn<'a> = dyn Fn(&Path) -> Result<Launcher, RedriveError> + 'a;
+
+fn redrive_launched(
+    record: &RunRecord,
+    source: &mut dyn InputSource,
+    options: &RedriveOptions,
+    launcher: &LaunchFn<'_>,
 ) -> Result<RedriveReport, RedriveError> {
     let name = options.participant.as_str();
     let setup = |reason: String| RedriveError::Setup {
         participant: name.to_string(),
         reason,
     };
-    let run_dir = record
-        .path
-        .parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("."));
-    let (program, config) = participant_launch(&run_dir, name)?;
+    let run_dir = record_dir(record);
     let (dt, reg_timeout, adv_timeout) = recorded_settings(record, name)?;
     let iterations = recorded_iterations(record);
     if iterations.is_empty() {
@@ -399,16 +484,38 @@ pub fn redrive_with(
     .map_err(|e| RedriveError::Participant {
         message: e.to_string(),
     })?;
-    let exe = find_executable(program)?;
-    let mut child = crate::launch::spawn_participant(
-        name,
-        &exe,
-        &config,
-        &out_dir,
-        &coordinator.connect_env(),
-        &run,
-        &out_dir.join("logs").join(format!("{name}.log")),
-    )?;
+    let log = out_dir.join("logs").join(format!("{name}.log"));
+    let (mut child, script) = match launcher(&out_dir)? {
+        Launcher::Builtin {
+            program,
+            config,
+            output,
+        } => {
+            let exe = find_executable(program)?;
+            let child = crate::launch::spawn_participant(
+                name,
+                &exe,
+                &config,
+                &output,
+                &coordinator.connect_env(),
+                &run,
+                &log,
+            )?;
+            (child, false)
+        }
+        Launcher::Script { program, args, env } => {
+            let mut env = env;
+            env.extend(crate::launch::participant_env(
+                &coordinator.connect_env(),
+                &run,
+                name,
+            ));
+            (
+                ChildProcess::spawn(name, &program, &args, &env, &log)?,
+                true,
+            )
+        }
+    };
     tracing::info!(
         "re-driving {name} (pid {}), log {}",
         child.pid(),
@@ -440,7 +547,16 @@ pub fn redrive_with(
         }
     }
     if child.wait_for(Duration::from_secs(10)).is_none() {
-        child.kill();
+        if script {
+            // The script forwards SIGTERM to the solver (or mpirun); a kill
+            // of the script alone would orphan it.
+            crate::openfoam::terminate(child.pid());
+            if child.wait_for(Duration::from_secs(5)).is_none() {
+                child.kill();
+            }
+        } else {
+            child.kill();
+        }
     }
     let _ = coordinator.close();
     let (differences, not_compared, steps) = result?;
@@ -451,6 +567,7 @@ pub fn redrive_with(
         differences,
         not_compared,
         tolerance: options.tolerance,
+        accepted_only: options.accepted_only,
         seconds: started.elapsed().as_secs_f64(),
         output: out_dir,
     })
@@ -482,7 +599,7 @@ fn explain(e: ProtocolError, child: &mut ChildProcess) -> RedriveError {
 fn drive(
     coordinator: &Coordinator,
     child: &mut ChildProcess,
-    source: &dyn InputSource,
+    source: &mut dyn InputSource,
     record: &RunRecord,
     iterations: &[(u64, u64)],
     dt: f64,
@@ -509,6 +626,7 @@ fn drive(
             Err(e) => return Err(explain(e, child)),
         }
     };
+    source.registered(&reg)?;
     let handle = coordinator
         .participant(&name)
         .map_err(|e| explain(e, child))?;
@@ -579,6 +697,8 @@ fn drive(
                         max_abs: 0.0,
                         max_recorded: 0.0,
                         worst_at: (step, iteration),
+                        accepted_max_abs: 0.0,
+                        accepted_max_recorded: 0.0,
                     });
                     diffs.last_mut().expect("just pushed")
                 }
@@ -589,6 +709,12 @@ fn drive(
                 entry.worst_at = (step, iteration);
             }
             entry.max_recorded = entry.max_recorded.max(max_rec);
+            let is_accepted = accepted.contains_key(&step)
+                && iterations.get(k + 1).is_none_or(|&(s, _)| s != step);
+            if is_accepted {
+                entry.accepted_max_abs = entry.accepted_max_abs.max(max_abs);
+                entry.accepted_max_recorded = entry.accepted_max_recorded.max(max_rec);
+            }
         }
         // Commit at the end of an accepted step: when the next recorded
         // iteration belongs to another step, or this is the last one.
@@ -604,4 +730,638 @@ fn drive(
     }
     not_compared.retain(|w| !diffs.iter().any(|d| d.field == *w));
     Ok((diffs, not_compared, steps))
+}
+
+// ------------------------------------------------------------------------
+// Another fluid backend re-driven from a record: the OpenFOAM fluid fed
+// from a run recorded with the built-in fluid.
+
+/// Inputs for a fluid on another mesh than the recorded one: the recorded
+/// solid state pushed through a transfer built for the re-driven fluid's
+/// registered mesh, and the recorded fluid outputs mapped onto its dofs for
+/// the comparison.
+///
+/// The state the recorded fluid saw at iteration l of a step is the
+/// coupling's iterate y^l (accelerated) in the configuration of the solid's
+/// last displacement, which the record does not hold directly: it is rebuilt
+/// by running the recorded acceleration on the recorded sweeps (y^0 = the
+/// last accepted solid state, the initial one for step 1; y^{l+1} =
+/// accelerate(y^l, G(y^l)) with G the recorded solid outputs), and checked:
+/// the recorded fluid's transfer applied to it must give back the recorded
+/// fluid inputs.
+pub struct TransferredInputs<'r> {
+    record: &'r RunRecord,
+    config: crate::config::CaseConfig,
+    dim: usize,
+    solid_mesh: tfsi_mesh::Mesh,
+    recorded_fluid: tfsi_mesh::Mesh,
+    /// (solid interface state y = [u_s, T_s], displacement) per (step, iteration).
+    iterates: BTreeMap<(u64, u64), (Vec<f64>, Vec<f64>)>,
+    transfer: Option<crate::transfer::Transfer>,
+    /// The recorded fluid's nodal fields interpolated at the re-driven
+    /// fluid's dofs (cell centroids, or nodes).
+    probe: Option<Interpolation>,
+    /// Largest relative difference of the rebuilt inputs on the recorded
+    /// fluid's dofs from the recorded inputs.
+    pub reconstruction_error: f64,
+}
+
+fn recorded_mesh<'r>(
+    record: &'r RunRecord,
+    participant: &str,
+) -> Option<&'r crate::record::MeshFrame> {
+    record.meshes.iter().find(|m| m.participant == participant)
+}
+
+impl<'r> TransferredInputs<'r> {
+    /// Rebuild the coupling iterates of `record` from `initial` (the solid's
+    /// state at t = 0: its registration's initial fields).
+    pub fn new(
+        record: &'r RunRecord,
+        initial: &crate::coupling::SolidState,
+    ) -> Result<Self, RedriveError> {
+        use crate::transfer::{FluidDomain, FluidSpace, Transfer};
+        let setup = |reason: String| RedriveError::Setup {
+            participant: "fluid".to_string(),
+            reason,
+        };
+        let text = record
+            .config
+            .as_deref()
+            .ok_or_else(|| setup(format!("{} holds no config record", record.path.display())))?;
+        let config: crate::config::CaseConfig = toml::from_str(text)
+            .map_err(|e| setup(format!("the recorded config does not parse: {e}")))?;
+        let solid_mesh = recorded_mesh(record, "solid")
+            .ok_or_else(|| setup("the record holds no solid mesh".to_string()))?
+            .mesh
+            .clone();
+        let fluid_frame = recorded_mesh(record, "fluid")
+            .ok_or_else(|| setup("the record holds no fluid mesh".to_string()))?;
+        let recorded_fluid = fluid_frame.mesh.clone();
+        let dim = solid_mesh.dim;
+        let n_solid = solid_mesh.n_points();
+        if initial.temperature.len() != n_solid {
+            return Err(setup(format!(
+                "the solid registered {} nodes but the record's solid mesh has {n_solid}",
+                initial.temperature.len()
+            )));
+        }
+        let get = |step: u64, iteration: u64, field: &str| -> Result<Vec<f64>, RedriveError> {
+            Ok(field_set(record, "solid", step, iteration, &[field])?[0]
+                .values
+                .clone())
+        };
+        let fields = vec![0..dim * n_solid, dim * n_solid..(dim + 1) * n_solid];
+        let mut accelerator =
+            crate::acceleration::Accelerator::new(config.coupling.acceleration.clone(), fields);
+        let mut iterates = BTreeMap::new();
+        let mut state: (Vec<f64>, Vec<f64>) = (
+            [initial.velocity.as_slice(), &initial.temperature].concat(),
+            initial.displacement.clone(),
+        );
+        let all = recorded_iterations(record);
+        let accepted: BTreeMap<u64, u64> = record
+            .steps
+            .iter()
+            .map(|s| (s.step, s.iterations))
+            .collect();
+        let mut k = 0;
+        while k < all.len() {
+            let step = all[k].0;
+            accelerator.start_step();
+            let (mut y, mut displacement) = state.clone();
+            let mut l = 0u64;
+            while k < all.len() && all[k].0 == step {
+                if all[k].1 != l {
+                    return Err(setup(format!(
+                        "step {step}: iteration {} recorded where {l} was expected; a gap cannot be re-driven",
+                        all[k].1
+                    )));
+                }
+                iterates.insert((step, l), (y.clone(), displacement.clone()));
+                let g = [get(step, l, "velocity")?, get(step, l, "temperature")?].concat();
+                let d = get(step, l, "displacement")?;
+                let last = k + 1 == all.len() || all[k + 1].0 != step;
+                y = if last { g } else { accelerator.next(&y, &g) };
+                displacement = d;
+                l += 1;
+                k += 1;
+            }
+            if accepted.get(&step) == Some(&l) {
+                state = (y, displacement);
+            } else if k < all.len() {
+                return Err(setup(format!(
+                    "step {step} has {l} recorded iterations but no accepted-step record for them"
+                )));
+            }
+        }
+
+        // Check: the recorded fluid's own transfer applied to the rebuilt
+        // iterates gives back what the recorded fluid was sent.
+        let space = match fluid_frame.space.as_str() {
+            "cell" | "P0" => FluidSpace::CellConstant,
+            _ => FluidSpace::Nodal,
+        };
+        let mut own = Transfer::new(
+            FluidDomain::Mesh(&recorded_fluid),
+            &solid_mesh,
+            transfer_options(&config, space),
+        )
+        .map_err(|e| setup(format!("the recorded fluid's transfer: {e}")))?;
+        let mut worst = 0.0f64;
+        for (&(step, it), (y, d)) in &iterates {
+            own.update(d)
+                .map_err(|e| setup(format!("the recorded fluid's transfer: {e}")))?;
+            let (u, t) = y.split_at(dim * n_solid);
+            let fwd = |v: &[f64], c: usize| {
+                own.forward(v, c)
+                    .map_err(|e| setup(format!("the recorded fluid's transfer: {e}")))
+            };
+            for (name, got) in [
+                ("solid_velocity", fwd(u, dim)?),
+                ("solid_temperature", fwd(t, 1)?),
+                ("penalty_weight", own.weight().to_vec()),
+            ] {
+                let want = &field_set(record, "fluid", step, it, &[name])?[0].values;
+                let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+                let diff = got
+                    .iter()
+                    .zip(want)
+                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                worst = worst.max(diff / scale);
+            }
+        }
+        if !(worst <= 1e-9) {
+            return Err(setup(format!(
+                "the coupling iterates rebuilt from the record do not reproduce the recorded fluid inputs (relative difference {worst:.3e}): the record's acceleration or transfer settings differ from this build's"
+            )));
+        }
+        Ok(TransferredInputs {
+            record,
+            config,
+            dim,
+            solid_mesh,
+            recorded_fluid,
+            iterates,
+            transfer: None,
+            probe: None,
+            reconstruction_error: worst,
+        })
+    }
+}
+
+fn transfer_options(
+    config: &crate::config::CaseConfig,
+    fluid_space: crate::transfer::FluidSpace,
+) -> crate::transfer::TransferOptions {
+    use crate::config::ForwardTransfer;
+    use crate::transfer::{ForwardMode, TransferOptions};
+    TransferOptions {
+        fluid_space,
+        forward: match config.coupling.transfer {
+            ForwardTransfer::Lumped => ForwardMode::Lumped,
+            ForwardTransfer::Consistent => ForwardMode::Consistent,
+        },
+        geometry_tolerance: config.coupling.geometry_tolerance,
+        ..Default::default()
+    }
+}
+
+impl InputSource for TransferredInputs<'_> {
+    fn registered(&mut self, reg: &Register) -> Result<(), RedriveError> {
+        use crate::transfer::{FluidDomain, FluidSpace, Transfer};
+        let setup = |reason: String| RedriveError::Setup {
+            participant: reg.participant.clone(),
+            reason,
+        };
+        let mesh = reg
+            .mesh
+            .to_mesh(&reg.participant)
+            .map_err(|e| setup(e.to_string()))?;
+        if mesh.dim != self.dim {
+            return Err(setup(format!(
+                "its mesh is {}D, the recorded solid {}D",
+                mesh.dim, self.dim
+            )));
+        }
+        let space = match reg.space {
+            tfsi_protocol::FunctionSpace::Nodal => FluidSpace::Nodal,
+            tfsi_protocol::FunctionSpace::Cell => FluidSpace::CellConstant,
+        };
+        self.transfer = Some(
+            Transfer::new(
+                FluidDomain::Mesh(&mesh),
+                &self.solid_mesh,
+                transfer_options(&self.config, space),
+            )
+            .map_err(|e| setup(format!("transfer to its mesh: {e}")))?,
+        );
+        let probes: Vec<[f64; 3]> = match reg.space {
+            tfsi_protocol::FunctionSpace::Nodal => mesh.points.clone(),
+            tfsi_protocol::FunctionSpace::Cell => mesh
+                .iter_cells()
+                .map(|(_, _, nodes, _)| polygon_centroid(&mesh.points, nodes))
+                .collect(),
+        };
+        self.probe = Some(
+            Interpolation::new(&self.recorded_fluid, &probes)
+                .map_err(|e| setup(format!("its dofs in the recorded fluid's mesh: {e}")))?,
+        );
+        Ok(())
+    }
+
+    fn inputs(
+        &mut self,
+        step: u64,
+        iteration: u64,
+        reads: &[String],
+    ) -> Result<Vec<FieldData>, RedriveError> {
+        let setup = |reason: String| RedriveError::Setup {
+            participant: "fluid".to_string(),
+            reason,
+        };
+        let transfer = self
+            .transfer
+            .as_mut()
+            .ok_or_else(|| setup("inputs asked for before the registration".to_string()))?;
+        let (y, d) = self.iterates.get(&(step, iteration)).ok_or_else(|| {
+            setup(format!(
+                "no rebuilt iterate for step {step} iteration {iteration}"
+            ))
+        })?;
+        transfer
+            .update(d)
+            .map_err(|e| setup(format!("transfer: {e}")))?;
+        let n_solid = self.solid_mesh.n_points();
+        let (u, t) = y.split_at(self.dim * n_solid);
+        let fwd = |v: &[f64], c: usize| {
+            transfer
+                .forward(v, c)
+                .map_err(|e| setup(format!("transfer: {e}")))
+        };
+        reads
+            .iter()
+            .map(|name| {
+                Ok(match name.as_str() {
+                    "penalty_weight" => FieldData::new(name, 1, transfer.weight().to_vec()),
+                    "solid_velocity" => FieldData::new(name, self.dim, fwd(u, self.dim)?),
+                    "solid_temperature" => FieldData::new(name, 1, fwd(t, 1)?),
+                    "solid_fraction" => FieldData::new(name, 1, transfer.chi().to_vec()),
+                    other => {
+                        return Err(setup(format!(
+                            "it reads `{other}`, which a fluid re-driven from a solid record cannot be given"
+                        )))
+                    }
+                })
+            })
+            .collect()
+    }
+
+    fn expected(
+        &mut self,
+        step: u64,
+        iteration: u64,
+        writes: &[String],
+    ) -> Result<Vec<FieldData>, RedriveError> {
+        let probe = self.probe.as_ref().ok_or_else(|| RedriveError::Setup {
+            participant: "fluid".to_string(),
+            reason: "outputs compared before the registration".to_string(),
+        })?;
+        let mut out = Vec::new();
+        for w in writes {
+            // Pressure is not recorded (and has another gauge per backend).
+            let Some(frame) = self.record.fields.iter().rev().find(|f| {
+                f.participant == "fluid"
+                    && f.step == step
+                    && f.iteration == iteration
+                    && f.field == *w
+            }) else {
+                continue;
+            };
+            let mapped = probe.apply(&frame.values, frame.components);
+            out.push(FieldData::new(w, frame.components, mapped));
+        }
+        Ok(out)
+    }
+}
+
+/// Area centroid of a polygon (a point for other cells: the node mean).
+fn polygon_centroid(points: &[[f64; 3]], nodes: &[usize]) -> [f64; 3] {
+    let n = nodes.len();
+    let (mut a, mut cx, mut cy) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let p = points[nodes[i]];
+        let q = points[nodes[(i + 1) % n]];
+        let cross = p[0] * q[1] - q[0] * p[1];
+        a += cross;
+        cx += (p[0] + q[0]) * cross;
+        cy += (p[1] + q[1]) * cross;
+    }
+    if a.abs() > 0.0 {
+        [cx / (3.0 * a), cy / (3.0 * a), 0.0]
+    } else {
+        tfsi_mesh::mesh::centroid(points, nodes)
+    }
+}
+
+/// Values of a nodal field of a linear 2D mesh (Tri3, Quad4) at fixed
+/// points: per point, its containing cell's nodes and shape-function values.
+struct Interpolation {
+    nodes: Vec<Vec<usize>>,
+    weights: Vec<Vec<f64>>,
+}
+
+impl Interpolation {
+    fn new(mesh: &tfsi_mesh::Mesh, points: &[[f64; 3]]) -> Result<Self, String> {
+        use tfsi_mesh::CellKind;
+        let cells: Vec<(CellKind, Vec<usize>)> = mesh
+            .iter_cells()
+            .map(|(_, kind, nodes, _)| (kind, nodes.to_vec()))
+            .collect();
+        if let Some((kind, _)) = cells
+            .iter()
+            .find(|(k, _)| !matches!(k, CellKind::Tri3 | CellKind::Quad4))
+        {
+            return Err(format!(
+                "{} cells (linear triangles and quadrilaterals only)",
+                kind.name()
+            ));
+        }
+        // Buckets of cells by bounding box on a uniform grid.
+        let (lo, hi) = mesh.bounding_box();
+        let nb = ((cells.len() as f64).sqrt().ceil() as usize).max(1);
+        let size = [
+            ((hi[0] - lo[0]) / nb as f64).max(f64::MIN_POSITIVE),
+            ((hi[1] - lo[1]) / nb as f64).max(f64::MIN_POSITIVE),
+        ];
+        let bucket =
+            |x: f64, d: usize| (((x - lo[d]) / size[d]).floor().max(0.0) as usize).min(nb - 1);
+        let mut buckets: Vec<Vec<usize>> = vec![Vec::new(); nb * nb];
+        for (c, (_, nodes)) in cells.iter().enumerate() {
+            let (mut a, mut b) = ([f64::MAX; 2], [f64::MIN; 2]);
+            for &n in nodes {
+                for d in 0..2 {
+                    a[d] = a[d].min(mesh.points[n][d]);
+                    b[d] = b[d].max(mesh.points[n][d]);
+                }
+            }
+            for i in bucket(a[0], 0)..=bucket(b[0], 0) {
+                for j in bucket(a[1], 1)..=bucket(b[1], 1) {
+                    buckets[i * nb + j].push(c);
+                }
+            }
+        }
+        let mut out = Interpolation {
+            nodes: Vec::with_capacity(points.len()),
+            weights: Vec::with_capacity(points.len()),
+        };
+        for (k, p) in points.iter().enumerate() {
+            let candidates = &buckets[bucket(p[0], 0) * nb + bucket(p[1], 1)];
+            let found = candidates.iter().find_map(|&c| {
+                let (kind, nodes) = &cells[c];
+                reference_point(*kind, nodes, &mesh.points, *p).map(|xi| {
+                    let mut n = vec![0.0; nodes.len()];
+                    let mut dn = vec![[0.0; 3]; nodes.len()];
+                    tfsi_mesh::element::shape(*kind, xi, &mut n, &mut dn);
+                    (nodes.clone(), n)
+                })
+            });
+            let (nodes, w) = found
+                .ok_or_else(|| format!("point {k} ({:.6e}, {:.6e}) lies in no cell", p[0], p[1]))?;
+            out.nodes.push(nodes);
+            out.weights.push(w);
+        }
+        Ok(out)
+    }
+
+    fn apply(&self, values: &[f64], components: usize) -> Vec<f64> {
+        let mut out = vec![0.0; self.nodes.len() * components];
+        for (k, (nodes, w)) in self.nodes.iter().zip(&self.weights).enumerate() {
+            for (&n, &wn) in nodes.iter().zip(w) {
+                for c in 0..components {
+                    out[k * components + c] += wn * values[n * components + c];
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The reference coordinates of `p` in a Tri3 or Quad4 cell (Newton on the
+/// bilinear map), if `p` lies in it (1e-9 slack).
+fn reference_point(
+    kind: tfsi_mesh::CellKind,
+    nodes: &[usize],
+    points: &[[f64; 3]],
+    p: [f64; 3],
+) -> Option<[f64; 3]> {
+    use tfsi_mesh::CellKind;
+    let mut xi = match kind {
+        CellKind::Tri3 => [1.0 / 3.0, 1.0 / 3.0, 0.0],
+        _ => [0.0; 3],
+    };
+    let mut n = vec![0.0; nodes.len()];
+    let mut dn = vec![[0.0; 3]; nodes.len()];
+    for _ in 0..20 {
+        tfsi_mesh::element::shape(kind, xi, &mut n, &mut dn);
+        let (mut x, mut j) = ([0.0; 2], [[0.0; 2]; 2]);
+        for (i, &node) in nodes.iter().enumerate() {
+            for a in 0..2 {
+                x[a] += n[i] * points[node][a];
+                for b in 0..2 {
+                    j[a][b] += points[node][a] * dn[i][b];
+                }
+            }
+        }
+        let r = [p[0] - x[0], p[1] - x[1]];
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        if !(det.abs() > 0.0) {
+            return None;
+        }
+        let d = [
+            (j[1][1] * r[0] - j[0][1] * r[1]) / det,
+            (-j[1][0] * r[0] + j[0][0] * r[1]) / det,
+        ];
+        xi[0] += d[0];
+        xi[1] += d[1];
+        if d[0].abs() + d[1].abs() < 1e-14 {
+            break;
+        }
+    }
+    let slack = 1e-9;
+    let inside = match kind {
+        CellKind::Tri3 => xi[0] >= -slack && xi[1] >= -slack && xi[0] + xi[1] <= 1.0 + slack,
+        _ => xi[0].abs() <= 1.0 + slack && xi[1].abs() <= 1.0 + slack,
+    };
+    inside.then_some(xi)
+}
+
+/// The solid's state at t = 0: start it from the run's solid.toml, read its
+/// registration's initial fields and finish it.
+pub fn solid_initial_state(
+    run_dir: &Path,
+    out_dir: &Path,
+) -> Result<crate::coupling::SolidState, RedriveError> {
+    let (program, config) = participant_launch(run_dir, "solid")?;
+    let dir = out_dir.join("solid_initial");
+    std::fs::create_dir_all(&dir).map_err(|e| RedriveError::Setup {
+        participant: "solid".to_string(),
+        reason: format!("cannot create {}: {e}", dir.display()),
+    })?;
+    let run = format!("redrive-solid-initial-{}", std::process::id());
+    let coordinator = Coordinator::open(&run, &CoordinatorOptions::default()).map_err(|e| {
+        RedriveError::Participant {
+            message: e.to_string(),
+        }
+    })?;
+    let mut child = crate::launch::spawn_participant(
+        "solid",
+        &find_executable(program)?,
+        &config,
+        &dir,
+        &coordinator.connect_env(),
+        &run,
+        &dir.join("solid.log"),
+    )?;
+    let result = (|| {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        let reg = loop {
+            match coordinator.wait_for_registrations(&["solid"], Duration::from_millis(250)) {
+                Ok(mut r) => break r.remove(0),
+                Err(ProtocolError::Timeout { .. }) if Instant::now() < deadline => {
+                    if child.exited().is_some() {
+                        return Err(explain(
+                            ProtocolError::Failed {
+                                participant: "solid".into(),
+                                operation: tfsi_protocol::Operation::Register,
+                                message: "exited before registering".into(),
+                            },
+                            &mut child,
+                        ));
+                    }
+                }
+                Err(e) => return Err(explain(e, &mut child)),
+            }
+        };
+        let mesh = reg
+            .mesh
+            .to_mesh("solid")
+            .map_err(|e| explain(e, &mut child))?;
+        let (n, dim) = (mesh.n_points(), mesh.dim);
+        let get = |name: &str, c: usize| {
+            tfsi_protocol::expect_field(&reg.initial, "solid", name, n, c).map(|f| f.values.clone())
+        };
+        let state = (|| {
+            Ok::<_, ProtocolError>(crate::coupling::SolidState {
+                velocity: get("velocity", dim)?,
+                temperature: get("temperature", 1)?,
+                displacement: get("displacement", dim)?,
+            })
+        })();
+        state.map_err(|e| explain(e, &mut child))
+    })();
+    let _ = coordinator.finish_all("initial state read", Duration::from_secs(10));
+    if child.wait_for(Duration::from_secs(10)).is_none() {
+        child.kill();
+    }
+    let _ = coordinator.close();
+    result
+}
+
+/// `replay RECORD --redrive fluid --config OPENFOAM.toml`: re-drive an
+/// OpenFOAM fluid (the `[fluid]` of `config`, backend "openfoam") from a
+/// record of any fluid backend, at the recorded `[run]` and `[coupling]`
+/// (dt, eps, acceleration), prepared in `<output>/fluid_case`.
+pub fn redrive_openfoam(
+    record: &RunRecord,
+    config_path: &Path,
+    options: &RedriveOptions,
+) -> Result<(RedriveReport, f64), RedriveError> {
+    let setup = |reason: String| RedriveError::Setup {
+        participant: options.participant.clone(),
+        reason,
+    };
+    if options.participant != "fluid" {
+        return Err(setup(
+            "--config re-drives a fluid from another backend: use --redrive fluid".into(),
+        ));
+    }
+    let run_dir = record_dir(record);
+    let out_dir = options
+        .output
+        .clone()
+        .unwrap_or_else(|| run_dir.join("redrive").join("fluid"));
+    std::fs::create_dir_all(out_dir.join("logs"))
+        .map_err(|e| setup(format!("cannot create {}: {e}", out_dir.display())))?;
+    let foam_config =
+        crate::config::CaseConfig::from_file(config_path).map_err(|e| setup(e.to_string()))?;
+    if foam_config.fluid_backend() != "openfoam" {
+        return Err(setup(format!(
+            "{}: [fluid] backend must be \"openfoam\" (the recorded fluid is re-driven as it is without --config)",
+            config_path.display()
+        )));
+    }
+    let initial = solid_initial_state(&run_dir, &out_dir)?;
+    let mut source = TransferredInputs::new(record, &initial)?;
+    let recorded = source.config.clone();
+    for (what, a, b) in [
+        ("[run] dt", foam_config.run.dt, recorded.run.dt),
+        (
+            "[coupling] penalty_relaxation_time",
+            foam_config.coupling.penalty_relaxation_time,
+            recorded.coupling.penalty_relaxation_time,
+        ),
+    ] {
+        if a != b {
+            return Err(setup(format!(
+                "{}: {what} = {a}, but the record was run with {b}; the re-drive uses the recorded value, set it so",
+                config_path.display()
+            )));
+        }
+    }
+    let case_dir = config_path
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."));
+    let adapter = crate::openfoam::adapter_dir().map_err(|e| setup(e.to_string()))?;
+    let fluid = crate::openfoam::FoamFluid::from_config(&foam_config.fluid, &case_dir, &adapter)
+        .map_err(|e| setup(e.to_string()))?;
+    let case = out_dir.join("fluid_case");
+    fluid
+        .prepare_case(
+            &adapter,
+            &case,
+            &recorded.run,
+            recorded.coupling.penalty_relaxation_time,
+            &out_dir.join("logs").join("fluid-prepare.log"),
+        )
+        .map_err(|e| setup(e.to_string()))?;
+    crate::openfoam::ensure_built(&adapter, &out_dir.join("logs").join("openfoam-build.log"))
+        .map_err(|e| setup(e.to_string()))?;
+    let mut env = vec![(
+        crate::openfoam::ENV_FLUID_OUTPUT.to_string(),
+        out_dir.display().to_string(),
+    )];
+    if let Some(d) = fluid.decomposition.filter(|_| fluid.processes > 1) {
+        env.push((
+            "TFSI_OPENFOAM_SPLIT".to_string(),
+            format!("({} {} {})", d[0], d[1], d[2]),
+        ));
+    }
+    let script = adapter.join("run_participant.sh");
+    let args: Vec<std::ffi::OsString> =
+        vec![case.clone().into(), fluid.processes.to_string().into()];
+    let options = RedriveOptions {
+        output: Some(out_dir),
+        accepted_only: true,
+        ..options.clone()
+    };
+    let report = redrive_launched(record, &mut source, &options, &|_| {
+        Ok(Launcher::Script {
+            program: script.clone(),
+            args: args.clone(),
+            env: env.clone(),
+        })
+    })?;
+    Ok((report, source.reconstruction_error))
 }

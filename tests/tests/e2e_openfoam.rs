@@ -232,10 +232,7 @@ fn couette_vtu_errors(run: &Path, recorded: &FluidFields) -> (f64, f64) {
     let cell_u = vtu_section_array(&vtu, "CellData", "velocity");
     let cell_t = vtu_section_array(&vtu, "CellData", "temperature");
     // 2D vectors are padded to 3 components in VTU.
-    let u2: Vec<f64> = cell_u
-        .chunks_exact(3)
-        .flat_map(|c| [c[0], c[1]])
-        .collect();
+    let u2: Vec<f64> = cell_u.chunks_exact(3).flat_map(|c| [c[0], c[1]]).collect();
     assert_eq!(u2, recorded.velocity, "cell velocity = the recorded output");
     assert_eq!(cell_t, recorded.temperature);
     let points = vtu_array(&vtu, "Points");
@@ -394,7 +391,11 @@ fn fluid_pvd_is_written_at_the_builtin_fluids_times() {
     // writes them.
     let every_second = |text: String| edit(&text, "dt = 0.5", "dt = 0.5\nwrite_every = 2");
     let foam_text = edit(
-        &edit(&openfoam_case("two_blocks"), "end_time = 1e9", "end_time = 2.5"),
+        &edit(
+            &openfoam_case("two_blocks"),
+            "end_time = 1e9",
+            "end_time = 2.5",
+        ),
         "dt = 1e9",
         "dt = 0.5",
     );
@@ -567,6 +568,118 @@ fn two_blocks_on_openfoam_matches_the_series_lines_and_the_builtin_fluid() {
             "{h} vs {expected}"
         );
     }
+}
+
+// ------------------------------------------------- re-drive from a record
+
+/// `coordinator replay RUN/run.mcap --redrive fluid --config FOAM.toml`:
+/// OpenFOAM re-driven from a record of the built-in fluid. Returns the
+/// accepted-iteration max |OpenFOAM - recorded| of velocity and temperature
+/// (recorded nodal values at the OpenFOAM cell centroids) and the check of
+/// the rebuilt coupling iterates.
+fn redrive_openfoam(run: &Path, foam_config: &Path, tolerance: f64) -> (f64, f64, f64) {
+    let out = Command::new(bin_dir().join("coordinator"))
+        .arg("replay")
+        .arg(run.join("run.mcap"))
+        .args(["--redrive", "fluid", "--config"])
+        .arg(foam_config)
+        .args(["--tolerance", &tolerance.to_string()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &stderr(&out);
+    assert!(out.status.success(), "{text}");
+    // Table rows: field, iterations, max_abs, max_recorded, relative,
+    // "(step, it)", accepted max_abs, accepted relative.
+    let accepted = |field: &str| -> f64 {
+        let row = text
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some(field))
+            .unwrap_or_else(|| panic!("no row {field}:\n{text}"));
+        let cols: Vec<&str> = row.split_whitespace().collect();
+        cols[cols.len() - 2].parse().unwrap()
+    };
+    let rebuilt: f64 = text
+        .split("inputs reproduced to ")
+        .nth(1)
+        .and_then(|t| t.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no reconstruction line:\n{text}"))
+        .parse()
+        .unwrap();
+    assert!(text.contains("not compared: pressure"), "{text}");
+    (accepted("velocity"), accepted("temperature"), rebuilt)
+}
+
+/// A built-in case as one steady step of 1e9 s, OpenFOAM's steady state
+/// (the built-in solvers are steady whatever dt).
+fn builtin_as_one_long_step(name: &str) -> String {
+    edit(
+        &edit(&case(name), "end_time = 1.0", "end_time = 1e9"),
+        "dt = 1.0",
+        "dt = 1e9",
+    )
+}
+
+#[test]
+fn openfoam_redriven_from_a_builtin_record_reproduces_its_outputs() {
+    if !openfoam_ready() {
+        return;
+    }
+    let dir = scratch("foam-redrive");
+    // 3.1: the plate moves U t = 5e7 m in the step: never rebuild the overlap.
+    let couette = edit(
+        &builtin_as_one_long_step("couette"),
+        "geometry_tolerance = 1e6",
+        "geometry_tolerance = 1e12",
+    );
+    let run = run_ok("couette-builtin-redrive", &couette);
+    let foam = dir.join("couette_openfoam.toml");
+    std::fs::write(&foam, openfoam_case("couette")).unwrap();
+    let started = Instant::now();
+    // Relative to U = 0.05 m/s: the 2e-6 m/s parity bound.
+    let (du, dt, rebuilt) = redrive_openfoam(&run, &foam, 4e-5);
+    eprintln!(
+        "re-drive 3.1: OpenFOAM from the built-in record in {:.1} s: accepted u {du:.3e} m/s, T {dt:.3e} K; inputs rebuilt to {rebuilt:.1e}",
+        started.elapsed().as_secs_f64()
+    );
+    assert!(rebuilt <= 1e-12, "{rebuilt}");
+    // The parity bounds of the Couette test above (measured here 6.5e-7
+    // m/s and 4.1e-5 K, as there).
+    assert!(du < 2e-6 && dt < 4e-4, "u {du} T {dt}");
+
+    // 3.2 at two resolutions: the difference shrinks with the grids.
+    let mut rows = Vec::new();
+    for refine in [1usize, 2] {
+        let builtin = edit(
+            &edit(
+                &builtin_as_one_long_step("two_blocks"),
+                "cells = [40, 20]",
+                &format!("cells = [{}, {}]", 40 * refine, 20 * refine),
+            ),
+            "cells = [20, 20]",
+            &format!("cells = [{}, {}]", 20 * refine, 20 * refine),
+        );
+        let run = run_ok(&format!("two-blocks-builtin-redrive-{refine}"), &builtin);
+        let foam = dir.join(format!("two_blocks_openfoam_{refine}.toml"));
+        std::fs::write(
+            &foam,
+            edit(
+                &openfoam_case("two_blocks"),
+                "NX = 41",
+                &format!("NX = {}", 40 * refine + 1),
+            ),
+        )
+        .unwrap();
+        let (_, dt, rebuilt) = redrive_openfoam(&run, &foam, 1e-5);
+        assert!(rebuilt <= 1e-12, "{rebuilt}");
+        rows.push(dt);
+    }
+    eprintln!(
+        "re-drive 3.2: accepted T difference {:.3e} K (NX 41) -> {:.3e} K (NX 81)",
+        rows[0], rows[1]
+    );
+    // Measured 1.34e-3 -> 9.8e-4 K (x 0.73); the parity test's first-order
+    // shrink, over all cells.
+    assert!(rows[0] < 3.5e-3 && rows[1] < 0.8 * rows[0], "{rows:?}");
 }
 
 // --------------------------------------------------------------- parallel
