@@ -89,6 +89,8 @@ struct FoamParticipant {
     to_foam: Sender<Request>,
     from_foam: Receiver<Reply>,
     phases: Vec<(String, f64)>,
+    /// Sums of the phases over the run, reported at finish.
+    costs: Costs,
     /// The VTU series, once the OpenFOAM thread has started it.
     output: Arc<Mutex<Option<FluidOutput>>>,
     /// The state of the last answered advance (OpenFOAM order).
@@ -185,6 +187,49 @@ impl FoamParticipant {
     }
 }
 
+/// The adapter's own cost against OpenFOAM's, summed over a run.
+#[derive(Debug, Clone, Copy, Default)]
+struct Costs {
+    advances: u64,
+    /// OpenFOAM's time steps.
+    solve: f64,
+    /// The C++ functionObject: rewind, scatter of the inputs, gather of the
+    /// outputs over the ranks.
+    cpp: f64,
+    /// This crate: checks, chi, reordering in and out.
+    bridge: f64,
+    /// Channel hand-over between the serve thread and OpenFOAM's.
+    handoff: f64,
+    writes: u64,
+    /// fluid.pvd: VTU files written at commit.
+    write: f64,
+}
+
+impl Costs {
+    fn report(&self, cells: usize) {
+        if self.advances == 0 {
+            return;
+        }
+        let n = self.advances as f64;
+        let ms = |s: f64| 1e3 * s / n;
+        let own = self.cpp + self.bridge + self.handoff;
+        tracing::info!(
+            "adapter cost per exchange over {} advances ({cells} cells): OpenFOAM step {:.3} ms; \
+             adapter {:.3} ms = C++ (rewind, scatter, gather) {:.3} + bridge (check, reorder) {:.3} \
+             + handoff {:.3} ({:.2} % of the step); fluid.pvd: {} VTU in {:.3} s",
+            self.advances,
+            ms(self.solve),
+            ms(own),
+            ms(self.cpp),
+            ms(self.bridge),
+            ms(self.handoff),
+            100.0 * own / self.solve.max(f64::MIN_POSITIVE),
+            self.writes,
+            self.write
+        );
+    }
+}
+
 fn poisoned() -> String {
     "the fluid output's state is poisoned (a write panicked)".to_string()
 }
@@ -231,15 +276,19 @@ impl Participant for FoamParticipant {
             ));
         }
         let convert = convert_in + t_out.elapsed().as_secs_f64();
+        let handoff = (round_trip - outputs.solve_seconds - outputs.adapter_seconds).max(0.0);
         self.phases = vec![
             ("openfoam_solve".into(), outputs.solve_seconds),
             ("adapter_openfoam".into(), outputs.adapter_seconds),
             ("adapter_bridge".into(), convert),
-            (
-                "handoff".into(),
-                (round_trip - outputs.solve_seconds - outputs.adapter_seconds).max(0.0),
-            ),
+            ("handoff".into(), handoff),
         ];
+        let c = &mut self.costs;
+        c.advances += 1;
+        c.solve += outputs.solve_seconds;
+        c.cpp += outputs.adapter_seconds;
+        c.bridge += convert;
+        c.handoff += handoff;
         Ok(fields)
     }
 
@@ -256,7 +305,10 @@ impl Participant for FoamParticipant {
         let mut guard = self.output.lock().map_err(|_| poisoned())?;
         if let (Some(out), Some((s, t, state))) = (guard.as_mut(), &self.committed) {
             if *s == step && out.due(step) {
+                let started = Instant::now();
                 out.write(step, *t, state).map_err(|e| e.to_string())?;
+                self.costs.writes += 1;
+                self.costs.write += started.elapsed().as_secs_f64();
             }
         }
         Ok(())
@@ -271,9 +323,14 @@ impl Participant for FoamParticipant {
         let mut guard = self.output.lock().map_err(|_| poisoned())?;
         if let (Some(out), Some((step, t, state))) = (guard.as_mut(), &self.committed) {
             if out.last_written() != Some(*step) {
+                let started = Instant::now();
                 out.write(*step, *t, state).map_err(|e| e.to_string())?;
+                self.costs.writes += 1;
+                self.costs.write += started.elapsed().as_secs_f64();
             }
         }
+        drop(guard);
+        self.costs.report(self.cells.n_cells());
         Ok(())
     }
 
@@ -330,6 +387,7 @@ impl Bridge {
             to_foam,
             from_foam,
             phases: Vec::new(),
+            costs: Costs::default(),
             output: output.clone(),
             advanced: None,
             committed: None,
