@@ -5,8 +5,9 @@
 //! faults (a bad case, a missing library, OpenFOAM killed mid-run).
 //!
 //! They need OpenFOAM (Debian's `openfoam` package) and the adapter
-//! (adapters/openfoam/build.sh). Without them they skip loudly, unless
-//! TFSI_REQUIRE_OPENFOAM=1 (scripts/test.sh, CI) makes that a failure.
+//! (adapters/openfoam/build.sh). Without them they skip loudly, unless CI
+//! or TFSI_REQUIRE_OPENFOAM (set, not empty or 0; scripts/test.sh sets 1)
+//! makes that a failure (adapters/openfoam/README.md, "Tests").
 
 mod common;
 use common::*;
@@ -18,45 +19,17 @@ use std::time::{Duration, Instant};
 
 use tfsi_coordinator::record::RunRecord;
 
+#[path = "../../adapters/openfoam/bridge/tests/support/openfoam_ready.rs"]
+mod support;
+
+/// OpenFOAM and a current adapter library, or skip loudly / fail (the rule
+/// shared with the bridge's tests).
 fn openfoam_ready() -> bool {
     static READY: OnceLock<Result<(), String>> = OnceLock::new();
     let ready = READY.get_or_init(|| {
-        let found = Command::new("sh")
-            .args(["-c", "command -v buoyantBoussinesqPimpleFoam"])
-            .output()
-            .map(|o| o.status.success())
-            .unwrap_or(false);
-        if !found {
-            return Err("OpenFOAM is not installed (apt-get install openfoam; \
-                        adapters/openfoam/build.sh does it as root)"
-                .into());
-        }
-        let out = Command::new(workspace().join("adapters/openfoam/build.sh"))
-            .arg("--if-stale")
-            .output()
-            .map_err(|e| format!("cannot run adapters/openfoam/build.sh: {e}"))?;
-        if !out.status.success() {
-            return Err(format!(
-                "adapters/openfoam/build.sh failed:\n{}",
-                String::from_utf8_lossy(&out.stderr)
-            ));
-        }
-        Ok(())
+        support::check_openfoam(&workspace().join("adapters/openfoam"), &["--if-stale"])
     });
-    match ready {
-        Ok(()) => true,
-        Err(why) => {
-            if std::env::var_os("TFSI_REQUIRE_OPENFOAM").is_some_and(|v| v == "1")
-                || std::env::var_os("CI").is_some()
-            {
-                panic!("OpenFOAM tests cannot run: {why}");
-            }
-            eprintln!(
-                "\n*** SKIPPING OpenFOAM end-to-end test: {why}. Build the adapter with adapters/openfoam/build.sh ***\n"
-            );
-            false
-        }
-    }
+    support::ready_or_skip(ready, "OpenFOAM end-to-end test")
 }
 
 fn openfoam_case(name: &str) -> String {

@@ -23,46 +23,16 @@ pub fn adapter() -> PathBuf {
     repo().join("adapters/openfoam")
 }
 
-/// Whether OpenFOAM and the adapter are usable. Outside CI a machine without
-/// OpenFOAM skips loudly; under CI (scripts/test.sh installs it) that fails.
+#[path = "../support/openfoam_ready.rs"]
+mod support;
+
+/// Whether OpenFOAM and the adapter are usable (the rule of
+/// `support/openfoam_ready.rs`: skip loudly, or fail under CI /
+/// TFSI_REQUIRE_OPENFOAM).
 pub fn openfoam_ready() -> bool {
     static READY: OnceLock<Result<(), String>> = OnceLock::new();
-    let ready = READY.get_or_init(|| {
-        let found = Command::new("sh")
-            .args(["-c", "command -v buoyantBoussinesqPimpleFoam"])
-            .output()
-            .map(|o| o.status.success())
-            .unwrap_or(false);
-        if !found {
-            return Err("OpenFOAM is not installed: `apt-get install openfoam` \
-                        (scripts/test.sh does it, as root)"
-                .to_string());
-        }
-        let out = Command::new(adapter().join("build.sh"))
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .output()
-            .map_err(|e| format!("cannot run adapters/openfoam/build.sh: {e}"))?;
-        if !out.status.success() {
-            return Err(format!(
-                "adapters/openfoam/build.sh failed:\n{}",
-                String::from_utf8_lossy(&out.stderr)
-            ));
-        }
-        Ok(())
-    });
-    match ready {
-        Ok(()) => true,
-        Err(why) => {
-            if std::env::var_os("CI").is_some()
-                || std::env::var_os("TFSI_REQUIRE_OPENFOAM").is_some()
-            {
-                panic!("OpenFOAM tests cannot run under CI: {why}");
-            }
-            eprintln!("\n*** SKIPPING OpenFOAM test: {why} ***\n");
-            false
-        }
-    }
+    let ready = READY.get_or_init(|| support::check_openfoam(&adapter(), &[]));
+    support::ready_or_skip(ready, "OpenFOAM test")
 }
 
 /// A fresh folder for one test.
