@@ -17,8 +17,9 @@ def series(run_dir, participant):
     if not os.path.isfile(pvd):
         hint = ""
         if participant == "fluid" and os.path.isfile(os.path.join(run_dir, "run.mcap")):
-            hint = (" (an OpenFOAM fluid writes no fluid.pvd: its cell fields are in run.mcap, "
-                    "`coordinator replay run.mcap --export DIR`; these scripts do not read that yet)")
+            hint = (" (an OpenFOAM fluid built before commit 7ee060c writes none: its cell fields "
+                    "are in run.mcap; scripts/benchmark.sh exports them with "
+                    "`coordinator replay run.mcap --export DIR` and points fluid.pvd there)")
         raise SystemExit(f"{pvd}: missing; run the benchmark first (scripts/benchmark.sh){hint}")
     root = ET.parse(pvd).getroot()
     out = []
