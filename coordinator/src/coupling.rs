@@ -31,13 +31,18 @@ use crate::transfer::{Transfer, TransferError};
 pub trait Peer {
     fn name(&self) -> &str;
     fn advance(&mut self, req: &AdvanceRequest) -> Result<AdvanceResponse, ProtocolError>;
-    fn commit(&mut self, step: u64, t: f64) -> Result<(), ProtocolError>;
+    /// Accept the step; returns the seconds the participant spent on it
+    /// (its output), 0 if it does not say.
+    fn commit(&mut self, step: u64, t: f64) -> Result<f64, ProtocolError>;
 }
 
 /// A participant reached over zenoh, with the run's request timeout.
 pub struct RemotePeer {
     pub handle: ParticipantHandle,
     pub timeout: Duration,
+    /// Added to the timeout of the first advance only: a participant that
+    /// registered early finishes its set-up before answering it.
+    pub setup_timeout: Duration,
 }
 
 impl Peer for RemotePeer {
@@ -45,10 +50,11 @@ impl Peer for RemotePeer {
         self.handle.name()
     }
     fn advance(&mut self, req: &AdvanceRequest) -> Result<AdvanceResponse, ProtocolError> {
-        self.handle.advance(req, self.timeout)
+        let timeout = self.timeout + std::mem::take(&mut self.setup_timeout);
+        self.handle.advance(req, timeout)
     }
-    fn commit(&mut self, step: u64, t: f64) -> Result<(), ProtocolError> {
-        self.handle.commit(step, t, self.timeout)
+    fn commit(&mut self, step: u64, t: f64) -> Result<f64, ProtocolError> {
+        self.handle.commit_timed(step, t, self.timeout)
     }
 }
 
@@ -120,6 +126,8 @@ pub struct RunSummary {
     pub loop_seconds: f64,
     /// Wall seconds of the commits (participants write output there).
     pub commit_seconds: f64,
+    /// Of those, the seconds the participants say they spent (their output).
+    pub participant_output_seconds: f64,
     pub last: Option<StepRecord>,
 }
 
@@ -162,6 +170,17 @@ fn check_finite(
         }
     }
     Ok(())
+}
+
+/// The deferred set-up a participant reports with its first advance, and how
+/// long the request waited for it, as `<who>_setup` and `<who>_setup_wait`.
+fn setup_timings(timings: &mut BTreeMap<String, f64>, who: &str, out: &AdvanceResponse) {
+    if out.timings.setup_seconds > 0.0 {
+        timings.insert(format!("{who}_setup"), out.timings.setup_seconds);
+    }
+    if out.timings.waited_seconds > 0.0 {
+        timings.insert(format!("{who}_setup_wait"), out.timings.waited_seconds);
+    }
 }
 
 fn norm(v: &[f64]) -> f64 {
@@ -232,8 +251,10 @@ impl Coupling<'_> {
                 let fluid_out = self.fluid.advance(&fluid_req)?;
                 lap("fluid", &mut timings);
                 // The participant's own solve inside that round trip: the
-                // rest is the exchange (coupling overhead).
+                // rest is the exchange (coupling overhead), but for the wait
+                // for its deferred set-up.
                 timings.insert("fluid_advance".into(), fluid_out.timings.advance_seconds);
+                setup_timings(&mut timings, "fluid", &fluid_out);
                 summary.participant_seconds += fluid_out.timings.advance_seconds;
                 let u_f = field(&fluid_out.outputs, &fluid_name, "velocity", n_fluid, dim)?;
                 let t_f = field(&fluid_out.outputs, &fluid_name, "temperature", n_fluid, 1)?;
@@ -306,6 +327,7 @@ impl Coupling<'_> {
                 let solid_out = self.solid.advance(&solid_req)?;
                 lap("solid", &mut timings);
                 timings.insert("solid_advance".into(), solid_out.timings.advance_seconds);
+                setup_timings(&mut timings, "solid", &solid_out);
                 summary.participant_seconds += solid_out.timings.advance_seconds;
                 let u_new = field(&solid_out.outputs, &solid_name, "velocity", n_solid, dim)?;
                 let t_new = field(&solid_out.outputs, &solid_name, "temperature", n_solid, 1)?;
@@ -430,13 +452,17 @@ impl Coupling<'_> {
             }
             let (mut record, new_state) = accepted.expect("max_iterations >= 1");
             let commit_started = Instant::now();
-            self.fluid.commit(step, t + s.dt)?;
-            self.solid.commit(step, t + s.dt)?;
-            // Participants write their output at commit.
+            let fluid_commit = self.fluid.commit(step, t + s.dt)?;
+            let solid_commit = self.solid.commit(step, t + s.dt)?;
+            // Participants write their output at commit: "commit" is the
+            // round trips, the rest what they say they spent.
             record
                 .timings
                 .insert("commit".into(), commit_started.elapsed().as_secs_f64());
+            record.timings.insert("fluid_commit".into(), fluid_commit);
+            record.timings.insert("solid_commit".into(), solid_commit);
             summary.commit_seconds += commit_started.elapsed().as_secs_f64();
+            summary.participant_output_seconds += fluid_commit + solid_commit;
             if !record.converged {
                 summary.unconverged_steps += 1;
                 tracing::warn!(

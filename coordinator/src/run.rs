@@ -367,16 +367,27 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
     } else {
         "run aborted"
     };
-    for (name, r) in coordinator.finish_all(
+    let finishing = Instant::now();
+    let mut outputs = Vec::new();
+    for (name, r) in coordinator.finish_all_timed(
         reason,
         Duration::from_secs(if result.is_ok() { 60 } else { 3 }),
     ) {
-        if let Err(e) = r {
-            if result.is_ok() {
-                tracing::warn!("finish of {name}: {e}");
+        match r {
+            Ok(seconds) => outputs.push(format!("{name} {seconds:.3} s")),
+            Err(e) => {
+                if result.is_ok() {
+                    tracing::warn!("finish of {name}: {e}");
+                }
             }
         }
     }
+    tracing::info!(
+        "finished in {:.3} s (participants' last output: {})",
+        finishing.elapsed().as_secs_f64(),
+        outputs.join(", ")
+    );
+    let exiting = Instant::now();
     // After a failure a participant may be hung (not answering finish):
     // do not wait long for it.
     let grace = Duration::from_secs(if result.is_ok() { 10 } else { 2 });
@@ -395,6 +406,10 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
             c.kill();
         }
     }
+    tracing::info!(
+        "participants exited {:.3} s after finish",
+        exiting.elapsed().as_secs_f64()
+    );
     let _ = coordinator.close();
     result.map(|s| (s, dir.clone()))
 }
@@ -479,6 +494,13 @@ fn drive(
         }
     };
     let (solid_reg, fluid_reg) = (&regs[0], &regs[1]);
+    // Their own work so far; a participant that registers early reports the
+    // rest with its first advance.
+    tracing::info!(
+        "both registered; set-up before registering: solid {:.3} s, fluid {:.3} s",
+        solid_reg.setup_seconds,
+        fluid_reg.setup_seconds
+    );
     let solid_mesh = solid_reg
         .mesh
         .to_mesh("solid")
@@ -521,6 +543,7 @@ fn drive(
         stats.seconds
     );
 
+    let recording = Instant::now();
     let mut recorder = Recorder::create(&dir.join("run.mcap"))?;
     let toml_text = std::fs::read_to_string(dir.join("tfsi.toml")).unwrap_or_default();
     recorder.config(&toml_text)?;
@@ -534,23 +557,32 @@ fn drive(
         },
     )?;
     let mut csv = StepsCsv::create(&dir.join("steps.csv"))?;
+    tracing::info!(
+        "record started (config and meshes) in {:.3} s",
+        recording.elapsed().as_secs_f64()
+    );
 
     let fluid_density = number(&cfg.fluid, &["material", "density"])
         .ok_or_else(|| UpError::Case("`fluid.material.density` is missing".into()))?;
     let fluid_specific_heat = number(&cfg.fluid, &["material", "specific_heat"])
         .ok_or_else(|| UpError::Case("`fluid.material.specific_heat` is missing".into()))?;
     let timeout = Duration::from_secs_f64(cfg.network.advance_timeout);
+    // A participant may finish its set-up after registering: its first
+    // advance may take the registration's allowance on top.
+    let setup_timeout = Duration::from_secs_f64(cfg.network.register_timeout);
     let mut fluid = RemotePeer {
         handle: coordinator
             .participant("fluid")
             .map_err(|e| explain(e, children))?,
         timeout,
+        setup_timeout,
     };
     let mut solid = RemotePeer {
         handle: coordinator
             .participant("solid")
             .map_err(|e| explain(e, children))?,
         timeout,
+        setup_timeout,
     };
     let settings = CouplingSettings {
         dim: solid_mesh.dim,

@@ -73,13 +73,19 @@ fn participant(
         tfsi_solid::SolidError::Protocol(format!("{ENV_RUN} is not set (the coordinator sets it)"))
     })?;
     let name = std::env::var(ENV_PARTICIPANT).unwrap_or_else(|_| "solid".to_string());
-    let p = tfsi_solid::participant::SolidParticipant::new(config, output, &run, &name)?;
+    // Register first; the initial output is written while the coordinator
+    // builds the transfer.
+    let setup = tfsi_solid::participant::SolidSetup::new(config, output, &run, &name)?;
     let options = tfsi_protocol::ServeOptions::from_env().map_err(protocol)?;
-    let summary = tfsi_protocol::serve(&options, &run, &name, p).map_err(protocol)?;
+    let (summary, solver) =
+        tfsi_protocol::serve_staged(&options, &run, &name, setup).map_err(protocol)?;
     tracing::info!(
         "solid: finished after {} advances, {} commits",
         summary.advances,
         summary.commits
     );
+    // The process exits next: the OS takes its memory back at once (the
+    // output is written and closed already).
+    std::mem::forget(solver);
     Ok(())
 }

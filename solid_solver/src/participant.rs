@@ -34,9 +34,64 @@ pub struct SolidParticipant {
     last_solve_seconds: f64,
 }
 
+/// The solid set up but for its initial output, which is written after it
+/// registered, while the coordinator builds the transfer
+/// ([`tfsi_protocol::serve_staged`]).
+pub struct SolidSetup {
+    participant: SolidParticipant,
+    seconds: f64,
+}
+
+impl SolidSetup {
+    /// Load the solid config at `path` and build the solver; output goes to
+    /// `output_dir`.
+    pub fn new(path: &Path, output_dir: &Path, run: &str, name: &str) -> Result<Self, SolidError> {
+        let started = std::time::Instant::now();
+        let participant = SolidParticipant::unwritten(path, output_dir, run, name)?;
+        Ok(SolidSetup {
+            participant,
+            seconds: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Write the initial output.
+    pub fn build(mut self) -> Result<SolidParticipant, SolidError> {
+        let started = std::time::Instant::now();
+        self.participant.write()?;
+        info!(
+            "solid set-up: {:.3} s before registering (config, mesh, solver), {:.3} s after (first output)",
+            self.seconds,
+            started.elapsed().as_secs_f64()
+        );
+        Ok(self.participant)
+    }
+}
+
+impl tfsi_protocol::Setup for SolidSetup {
+    type Participant = SolidParticipant;
+
+    fn registration(&self) -> Register {
+        Participant::registration(&self.participant).with_setup_seconds(self.seconds)
+    }
+
+    fn build(self) -> Result<SolidParticipant, String> {
+        SolidSetup::build(self).map_err(|e| e.to_string())
+    }
+}
+
 impl SolidParticipant {
     /// Load the solid config at `path`; output goes to `output_dir`.
     pub fn new(path: &Path, output_dir: &Path, run: &str, name: &str) -> Result<Self, SolidError> {
+        SolidSetup::new(path, output_dir, run, name)?.build()
+    }
+
+    /// Everything but the initial output.
+    fn unwritten(
+        path: &Path,
+        output_dir: &Path,
+        run: &str,
+        name: &str,
+    ) -> Result<Self, SolidError> {
         let config = SolidConfig::from_file(path)?;
         let base = path.parent().unwrap_or(Path::new("."));
         let mesh = config.mesh.load(base)?;
@@ -49,15 +104,14 @@ impl SolidParticipant {
             config.time.analysis
         );
         let solver = SolidSolver::new(config, mesh)?;
-        let mut writer = SolidWriter::new(output_dir)?;
-        writer.write(solver.mesh(), solver.coefficients(), solver.state())?;
+        let writer = SolidWriter::new(output_dir)?;
         Ok(SolidParticipant {
             solver,
             writer,
             run: run.to_string(),
             name: name.to_string(),
             write_every,
-            written_step: Some(0),
+            written_step: None,
             last_solve_seconds: 0.0,
         })
     }

@@ -318,15 +318,48 @@ impl Coordinator {
         reason: &str,
         timeout: Duration,
     ) -> Vec<(String, Result<(), ProtocolError>)> {
-        self.registered()
+        self.finish_all_timed(reason, timeout)
+            .into_iter()
+            .map(|(name, r)| (name, r.map(|_| ())))
+            .collect()
+    }
+
+    /// [`Coordinator::finish_all`], all at once (each writes its last output
+    /// meanwhile), with the seconds each participant says it spent.
+    pub fn finish_all_timed(
+        &self,
+        reason: &str,
+        timeout: Duration,
+    ) -> Vec<(String, Result<f64, ProtocolError>)> {
+        let handles: Vec<(String, Result<ParticipantHandle, ProtocolError>)> = self
+            .registered()
             .into_iter()
             .map(|name| {
-                let result = self
-                    .participant(&name)
-                    .and_then(|h| h.finish(reason, timeout));
-                (name, result)
+                let h = self.participant(&name);
+                (name, h)
             })
-            .collect()
+            .collect();
+        thread::scope(|scope| {
+            let pending: Vec<_> = handles
+                .into_iter()
+                .map(|(name, h)| {
+                    let job = scope.spawn(move || h.and_then(|h| h.finish_timed(reason, timeout)));
+                    (name, job)
+                })
+                .collect();
+            pending
+                .into_iter()
+                .map(|(name, job)| {
+                    let result = job.join().unwrap_or_else(|_| {
+                        Err(ProtocolError::session(
+                            format!("finishing `{name}`"),
+                            "the request thread panicked",
+                        ))
+                    });
+                    (name, result)
+                })
+                .collect()
+        })
     }
 
     /// Stop the heartbeat and close the session.
@@ -458,11 +491,23 @@ impl ParticipantHandle {
     }
 
     pub fn commit(&self, step: u64, t: f64, timeout: Duration) -> Result<(), ProtocolError> {
+        self.commit_timed(step, t, timeout).map(|_| ())
+    }
+
+    /// [`ParticipantHandle::commit`], returning the seconds the participant
+    /// spent on it (its output).
+    pub fn commit_timed(&self, step: u64, t: f64, timeout: Duration) -> Result<f64, ProtocolError> {
         let ack: Ack = self.request(Operation::Commit, &CommitRequest { step, t }, timeout)?;
         self.check_ack(Operation::Commit, ack)
     }
 
     pub fn finish(&self, reason: &str, timeout: Duration) -> Result<(), ProtocolError> {
+        self.finish_timed(reason, timeout).map(|_| ())
+    }
+
+    /// [`ParticipantHandle::finish`], returning the seconds the participant
+    /// spent on it (its last output).
+    pub fn finish_timed(&self, reason: &str, timeout: Duration) -> Result<f64, ProtocolError> {
         let req = FinishRequest {
             reason: reason.to_string(),
         };
@@ -470,9 +515,10 @@ impl ParticipantHandle {
         self.check_ack(Operation::Finish, ack)
     }
 
-    fn check_ack(&self, operation: Operation, ack: Ack) -> Result<(), ProtocolError> {
+    /// The participant's seconds on the request, or its failure.
+    fn check_ack(&self, operation: Operation, ack: Ack) -> Result<f64, ProtocolError> {
         match ack.status {
-            Status::Ok => Ok(()),
+            Status::Ok => Ok(ack.seconds),
             Status::Failed { message } => Err(ProtocolError::Failed {
                 participant: self.name.clone(),
                 operation,

@@ -31,10 +31,13 @@ pub use messages::{
     Status, Timings,
 };
 pub use network::{NetworkConfig, ENV_CONNECT, ENV_PARTICIPANT, ENV_RUN};
-pub use participant::{serve, serve_from_env, Participant, ServeOptions, ServeSummary};
+pub use participant::{
+    serve, serve_from_env, serve_staged, Participant, ServeOptions, ServeSummary, Setup,
+};
 
 /// Version of the wire format; both sides must agree exactly.
-pub const PROTOCOL_VERSION: u32 = 1;
+/// 2: set-up and output seconds in `Register`, `Timings` and `Ack`.
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// The zenoh crate this protocol is built on, for backends that need raw
 /// access (the OpenFOAM bridge, tests).

@@ -240,6 +240,11 @@ pub struct Register {
     /// The participant's state at the start time, in the fields it writes
     /// (the coordinator's first iterate; empty if it has none to offer).
     pub initial: Vec<FieldData>,
+    /// Wall seconds of the participant's own set-up before it registered
+    /// (config, mesh, ...; 0 if it does not say), for the coordinator's
+    /// account of who spent the run's time.
+    #[serde(default)]
+    pub setup_seconds: f64,
 }
 
 impl Register {
@@ -265,7 +270,15 @@ impl Register {
             pid: std::process::id(),
             zid: String::new(),
             initial: Vec::new(),
+            setup_seconds: 0.0,
         }
+    }
+
+    /// Report the participant's own set-up before registering
+    /// (see [`Register::setup_seconds`]).
+    pub fn with_setup_seconds(mut self, seconds: f64) -> Self {
+        self.setup_seconds = seconds;
+        self
     }
 
     /// Attach the state at the start time (see [`Register::initial`]).
@@ -309,6 +322,14 @@ pub struct Timings {
     /// Backend-specific phases (assembly, factorisation, ...), from
     /// [`crate::Participant::phase_timings`].
     pub phases: Vec<(String, f64)>,
+    /// The participant's own set-up after it registered
+    /// ([`crate::serve_staged`]); in the first advance reply only.
+    #[serde(default)]
+    pub setup_seconds: f64,
+    /// How long this request waited at the participant for that set-up to
+    /// end (part of `setup_seconds`, not of the exchange).
+    #[serde(default)]
+    pub waited_seconds: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -336,6 +357,10 @@ pub struct FinishRequest {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Ack {
     pub status: Status,
+    /// Wall seconds the participant spent on the request (commit and finish:
+    /// mostly writing its output).
+    #[serde(default)]
+    pub seconds: f64,
 }
 
 /// Liveness beacon, published periodically by each side.

@@ -40,6 +40,36 @@ pub trait Participant {
     }
 }
 
+/// A participant that can register before its expensive set-up, so that
+/// the set-up (assembly, factorisation, initial output) runs while the
+/// coordinator builds the transfer instead of before it.
+///
+/// [`serve_staged`] sends [`Setup::registration`], then calls
+/// [`Setup::build`]; requests that arrive meanwhile wait for it. The
+/// registration must describe exactly the participant `build` returns.
+pub trait Setup {
+    type Participant: Participant;
+    /// Mesh, function space, fields and initial state: what the coordinator
+    /// needs before it can build the transfer.
+    fn registration(&self) -> Register;
+    /// The rest of the set-up. An error (or a panic) is the answer to every
+    /// request that follows, so the coordinator reports it by name.
+    fn build(self) -> Result<Self::Participant, String>;
+}
+
+/// A participant that is set up before it registers is its own set-up.
+struct Ready<P>(P);
+
+impl<P: Participant> Setup for Ready<P> {
+    type Participant = P;
+    fn registration(&self) -> Register {
+        self.0.registration()
+    }
+    fn build(self) -> Result<P, String> {
+        Ok(self.0)
+    }
+}
+
 /// How a participant reaches the coordinator and how patient it is.
 #[derive(Debug, Clone)]
 pub struct ServeOptions {
@@ -93,6 +123,13 @@ enum Incoming {
     Finish(Query),
 }
 
+/// A request and when it arrived, to tell how long it waited for the
+/// participant's deferred set-up.
+struct Arrived {
+    incoming: Incoming,
+    at: Instant,
+}
+
 fn panic_message(payload: Box<dyn std::any::Any + Send>) -> String {
     if let Some(s) = payload.downcast_ref::<&str>() {
         s.to_string()
@@ -137,8 +174,25 @@ pub fn serve<P: Participant>(
     options: &ServeOptions,
     run: &str,
     name: &str,
-    mut participant: P,
+    participant: P,
 ) -> Result<ServeSummary, ProtocolError> {
+    serve_staged(options, run, name, Ready(participant)).map(|(summary, _)| summary)
+}
+
+/// [`serve`] for a participant that registers first and finishes its set-up
+/// afterwards ([`Setup`]). Returns the participant after finish, so that a
+/// process about to exit can skip freeing it piece by piece.
+///
+/// The deferred set-up's seconds go back in the first advance reply
+/// ([`Timings::setup_seconds`]), with how long each request waited for it
+/// ([`Timings::waited_seconds`]), so the coordinator can tell the
+/// participant's own work from the coupling's.
+pub fn serve_staged<S: Setup>(
+    options: &ServeOptions,
+    run: &str,
+    name: &str,
+    setup: S,
+) -> Result<(ServeSummary, Option<S::Participant>), ProtocolError> {
     validate_name("run", run)?;
     validate_participant(name)?;
     let keys = Keys::new(run, name);
@@ -151,7 +205,7 @@ pub fn serve<P: Participant>(
         ),
     )?;
 
-    let (tx, rx) = mpsc::channel::<Incoming>();
+    let (tx, rx) = mpsc::channel::<Arrived>();
     let declare = |key: &str, wrap: fn(Query) -> Incoming| {
         let tx = tx.clone();
         session
@@ -159,7 +213,10 @@ pub fn serve<P: Participant>(
             .callback(move |q| {
                 // A send error means serve has returned; the query is then
                 // dropped, which tells the coordinator there is no answer.
-                let _ = tx.send(wrap(q));
+                let _ = tx.send(Arrived {
+                    incoming: wrap(q),
+                    at: Instant::now(),
+                });
             })
             .wait()
             .map_err(|e| ProtocolError::session(format!("declaring queryable {key}"), e))
@@ -190,11 +247,38 @@ pub fn serve<P: Participant>(
         stop.clone(),
     );
 
-    let result = register(&session, &keys, name, options, &participant).and_then(|()| {
+    let mut participant: Option<S::Participant> = None;
+    let result = register(&session, &keys, name, options, setup.registration()).and_then(|()| {
+        // The rest of the set-up, while the coordinator builds the transfer;
+        // the heartbeat keeps going meanwhile.
+        let started = Instant::now();
+        let built = guarded("set-up", || setup.build());
+        let setup_seconds = started.elapsed().as_secs_f64();
+        let built = match built {
+            Ok(p) => {
+                tracing::info!(
+                    participant = name,
+                    "set-up after registering: {setup_seconds:.3} s"
+                );
+                Ok(participant.insert(p))
+            }
+            Err(message) => {
+                tracing::error!(participant = name, "set-up failed: {message}");
+                Err(message)
+            }
+        };
         if let Ok(mut t) = coordinator_seen.lock() {
             *t = Instant::now();
         }
-        handle_requests(name, options, &rx, &coordinator_seen, &mut participant)
+        let setup_done = Instant::now();
+        handle_requests(
+            name,
+            options,
+            &rx,
+            &coordinator_seen,
+            built,
+            (setup_seconds, setup_done),
+        )
     });
 
     stop.store(true, Ordering::Relaxed);
@@ -203,7 +287,7 @@ pub fn serve<P: Participant>(
     if let Err(e) = session.close().wait() {
         tracing::warn!(participant = name, "closing the zenoh session: {e}");
     }
-    result
+    result.map(|summary| (summary, participant))
 }
 
 fn spawn_heartbeat(
@@ -240,14 +324,13 @@ fn spawn_heartbeat(
 /// Register as a query the coordinator answers, retried until it does: a
 /// registration sent before the coordinator listens is simply asked again,
 /// so none is lost.
-fn register<P: Participant>(
+fn register(
     session: &zenoh::Session,
     keys: &Keys,
     name: &str,
     options: &ServeOptions,
-    participant: &P,
+    mut registration: Register,
 ) -> Result<(), ProtocolError> {
-    let mut registration = participant.registration();
     registration.zid = session.zid().to_string();
     if registration.participant != name {
         return Err(ProtocolError::Rejected {
@@ -322,17 +405,24 @@ fn request_bytes(query: &Query) -> Vec<u8> {
         .unwrap_or_default()
 }
 
+/// Answer requests until finish. `participant` is the built participant or
+/// why its set-up failed (then every request is answered with that);
+/// `setup` = (seconds of the deferred set-up, when it ended).
 fn handle_requests<P: Participant>(
     name: &str,
     options: &ServeOptions,
-    rx: &mpsc::Receiver<Incoming>,
+    rx: &mpsc::Receiver<Arrived>,
     coordinator_seen: &Mutex<Instant>,
-    participant: &mut P,
+    mut participant: Result<&mut P, String>,
+    setup: (f64, Instant),
 ) -> Result<ServeSummary, ProtocolError> {
     let mut summary = ServeSummary::default();
     let mut last_commit: Option<u64> = None;
+    // Reported once, with the first advance.
+    let mut setup_seconds = Some(setup.0);
+    let failed_setup = |message: &String| format!("set-up failed: {message}");
     loop {
-        let incoming = match rx.recv_timeout(Duration::from_millis(100)) {
+        let Arrived { incoming, at } = match rx.recv_timeout(Duration::from_millis(100)) {
             Ok(i) => i,
             Err(mpsc::RecvTimeoutError::Timeout) => {
                 let silent = coordinator_seen
@@ -357,13 +447,15 @@ fn handle_requests<P: Participant>(
         };
         match incoming {
             Incoming::Advance(query) => {
+                let waited_seconds = setup.1.saturating_duration_since(at).as_secs_f64();
                 let t0 = Instant::now();
                 let request = decode::<AdvanceRequest>(&request_bytes(&query));
                 let decode_seconds = t0.elapsed().as_secs_f64();
                 let t1 = Instant::now();
-                let result = match request {
-                    Ok(req) => guarded("advance", || participant.advance(&req)),
-                    Err(e) => Err(format!(
+                let result = match (request, participant.as_mut()) {
+                    (Ok(req), Ok(p)) => guarded("advance", || p.advance(&req)),
+                    (Ok(_), Err(message)) => Err(failed_setup(message)),
+                    (Err(e), _) => Err(format!(
                         "undecodable advance request: {}",
                         e.context(COORDINATOR, Operation::Advance)
                     )),
@@ -383,24 +475,35 @@ fn handle_requests<P: Participant>(
                     timings: Timings {
                         decode_seconds,
                         advance_seconds,
-                        phases: participant.phase_timings(),
+                        phases: participant
+                            .as_ref()
+                            .map(|p| p.phase_timings())
+                            .unwrap_or_default(),
+                        setup_seconds: setup_seconds.take().unwrap_or(0.0),
+                        waited_seconds,
                     },
                 };
                 reply(&query, name, &response)?;
                 summary.advances += 1;
             }
             Incoming::Commit(query) => {
+                let started = Instant::now();
                 let status = match decode::<CommitRequest>(&request_bytes(&query)) {
                     // A repeated commit of the same step (a retried request)
                     // must not move the checkpoint twice.
                     Ok(req) if last_commit == Some(req.step) => Status::Ok,
-                    Ok(req) => match guarded("commit", || participant.commit(req.step, req.t)) {
-                        Ok(()) => {
-                            last_commit = Some(req.step);
-                            summary.commits += 1;
-                            Status::Ok
-                        }
-                        Err(message) => Status::Failed { message },
+                    Ok(req) => match participant.as_mut() {
+                        Ok(p) => match guarded("commit", || p.commit(req.step, req.t)) {
+                            Ok(()) => {
+                                last_commit = Some(req.step);
+                                summary.commits += 1;
+                                Status::Ok
+                            }
+                            Err(message) => Status::Failed { message },
+                        },
+                        Err(message) => Status::Failed {
+                            message: failed_setup(message),
+                        },
                     },
                     Err(e) => Status::Failed {
                         message: format!(
@@ -409,15 +512,22 @@ fn handle_requests<P: Participant>(
                         ),
                     },
                 };
-                reply(&query, name, &Ack { status })?;
+                let seconds = started.elapsed().as_secs_f64();
+                reply(&query, name, &Ack { status, seconds })?;
             }
             Incoming::Finish(query) => {
+                let started = Instant::now();
                 let status = match decode::<FinishRequest>(&request_bytes(&query)) {
                     Ok(req) => {
                         tracing::info!(participant = name, reason = %req.reason, "finishing");
-                        match guarded("finish", || participant.finish()) {
-                            Ok(()) => Status::Ok,
-                            Err(message) => Status::Failed { message },
+                        match participant.as_mut() {
+                            Ok(p) => match guarded("finish", || p.finish()) {
+                                Ok(()) => Status::Ok,
+                                Err(message) => Status::Failed { message },
+                            },
+                            Err(message) => Status::Failed {
+                                message: failed_setup(message),
+                            },
                         }
                     }
                     Err(e) => Status::Failed {
@@ -432,6 +542,7 @@ fn handle_requests<P: Participant>(
                     name,
                     &Ack {
                         status: status.clone(),
+                        seconds: started.elapsed().as_secs_f64(),
                     },
                 )?;
                 // Dropping the query sends the final marker, so the

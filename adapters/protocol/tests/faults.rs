@@ -260,6 +260,7 @@ fn a_reply_of_the_wrong_message_type_is_garbage() {
     let (_session, _b) = fake_participant(&c, &run, "fluid", |query, _| {
         let ack = tfsi_protocol::Ack {
             status: tfsi_protocol::Status::Ok,
+            seconds: 0.0,
         };
         query
             .reply(query.key_expr().clone(), encode(&ack).unwrap())

@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use tfsi_protocol::{
-    serve, AdvanceRequest, FieldData, Participant, ProtocolError, Register, ServeOptions,
-    ServeSummary,
+    serve, serve_staged, AdvanceRequest, FieldData, Participant, ProtocolError, Register,
+    ServeOptions, ServeSummary, Setup,
 };
 
 /// Echoes every input and adds `doubled`: 2 x the first input + step, so the
@@ -306,4 +306,138 @@ fn two_participants_are_served_concurrently_in_one_run() {
     }
     solid.join().unwrap().unwrap();
     fluid.join().unwrap().unwrap();
+}
+
+/// An [`Echo`] that registers first and is "built" afterwards, taking
+/// `build_seconds` (or failing with `fail`).
+struct SlowSetup {
+    registration: Register,
+    build_seconds: f64,
+    fail: Option<String>,
+}
+
+impl Setup for SlowSetup {
+    type Participant = Echo;
+    fn registration(&self) -> Register {
+        self.registration.clone()
+    }
+    fn build(self) -> Result<Echo, String> {
+        thread::sleep(Duration::from_secs_f64(self.build_seconds));
+        if let Some(message) = self.fail {
+            return Err(message);
+        }
+        Ok(Echo {
+            registration: self.registration,
+            committed: Vec::new(),
+            finished: false,
+        })
+    }
+}
+
+fn spawn_staged(
+    options: ServeOptions,
+    run: &str,
+    build_seconds: f64,
+    fail: Option<&str>,
+) -> thread::JoinHandle<Result<(ServeSummary, Option<Echo>), ProtocolError>> {
+    let run = run.to_string();
+    let fail = fail.map(str::to_string);
+    thread::spawn(move || {
+        let setup = SlowSetup {
+            registration: registration(&run, "fluid"),
+            build_seconds,
+            fail,
+        };
+        serve_staged(&options, &run, "fluid", setup)
+    })
+}
+
+#[test]
+fn a_staged_participant_registers_before_its_set_up_and_reports_it_with_the_first_advance() {
+    let run = run_id("staged");
+    let c = coordinator(&run);
+    let started = Instant::now();
+    let fluid = spawn_staged(serve_options(&c), &run, 1.0, None);
+    c.wait_for_registrations(&["fluid"], Duration::from_secs(10))
+        .unwrap();
+    // Registered while its 1 s set-up was still running.
+    let registered = started.elapsed().as_secs_f64();
+    assert!(registered < 0.9, "registered after {registered} s");
+    let h = c.participant("fluid").unwrap();
+    let t = Duration::from_secs(10);
+    let req = |x: f64| AdvanceRequest {
+        step: 1,
+        iteration: 0,
+        t: 0.0,
+        dt: 1.0,
+        inputs: vec![FieldData::new("x", 1, vec![x])],
+    };
+    let first = h.advance(&req(1.5), t).unwrap();
+    let answered = started.elapsed().as_secs_f64();
+    assert_eq!(first.outputs[1].values, [4.0]);
+    // It waited for the set-up, and says so: the set-up took >= 1 s, of
+    // which the request waited the part after it was sent.
+    let timings = &first.timings;
+    assert!(timings.setup_seconds >= 1.0, "{timings:?}");
+    assert!(
+        timings.waited_seconds > 0.0 && timings.waited_seconds <= timings.setup_seconds,
+        "{timings:?}"
+    );
+    assert!(
+        timings.waited_seconds >= 1.0 - registered - 0.05
+            && timings.waited_seconds <= answered - registered + 0.05,
+        "{timings:?}, registered after {registered} s, answered after {answered} s"
+    );
+    // Only once.
+    let second = h.advance(&req(2.0), t).unwrap();
+    assert_eq!(second.timings.setup_seconds, 0.0);
+    assert_eq!(second.timings.waited_seconds, 0.0);
+    assert!(h.commit_timed(1, 1.0, t).unwrap() >= 0.0);
+    assert!(h.finish_timed("done", t).unwrap() >= 0.0);
+    let (summary, echo) = fluid.join().unwrap().unwrap();
+    assert_eq!(summary.advances, 2);
+    let echo = echo.expect("the built participant comes back");
+    assert_eq!(echo.committed, [(1, 1.0)]);
+    assert!(echo.finished);
+}
+
+#[test]
+fn a_failed_deferred_set_up_is_the_answer_to_the_next_request() {
+    let run = run_id("stagedfail");
+    let c = coordinator(&run);
+    let fluid = spawn_staged(
+        serve_options(&c),
+        &run,
+        0.2,
+        Some("assembly: cell 7 is inverted"),
+    );
+    c.wait_for_registrations(&["fluid"], Duration::from_secs(10))
+        .unwrap();
+    let h = c.participant("fluid").unwrap();
+    let t = Duration::from_secs(10);
+    let req = AdvanceRequest {
+        step: 1,
+        iteration: 0,
+        t: 0.0,
+        dt: 1.0,
+        inputs: vec![FieldData::new("x", 1, vec![1.0])],
+    };
+    match h.advance(&req, t) {
+        Err(ProtocolError::Failed {
+            participant,
+            message,
+            ..
+        }) => {
+            assert_eq!(participant, "fluid");
+            assert!(
+                message.contains("set-up failed: assembly: cell 7 is inverted"),
+                "{message}"
+            );
+        }
+        other => panic!("expected Failed, got {other:?}"),
+    }
+    // Finish is answered (with the failure), and serve ends in an error.
+    let err = h.finish("aborted", t).unwrap_err().to_string();
+    assert!(err.contains("set-up failed"), "{err}");
+    assert!(fluid.join().unwrap().is_err());
 }

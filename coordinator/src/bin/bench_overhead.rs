@@ -14,13 +14,18 @@
 //!
 //! - `wall`: the whole `coordinator up` process, launch to exit;
 //! - `solve`: the participants' own `advance` time, as they report it;
-//! - `overhead = wall - solve`, split into zenoh + launch, the participants'
-//!   set-up until both registered (their meshes, assembly, initial output),
-//!   meshes + transfer build, in the loop: `exchange` (advance round trips
-//!   minus the solves: encode, zenoh, decode), `transfer` (B, Bᵀ, geometry),
-//!   `acceleration`, `commit` (participants writing output), record and
-//!   rest; then record set-up, finish and exit;
-//! - the overhead without the participants' set-up and output.
+//! - `overhead = wall - solve`, split into zenoh + launch, until both
+//!   registered (process start, the participants' set-up before they
+//!   register, zenoh), meshes + transfer build, record start, the wait for
+//!   the participants' set-up after registering (the first advance), in the
+//!   loop: `exchange` (advance round trips minus the solves and that wait:
+//!   encode, zenoh, decode), `transfer` (B, Bᵀ, geometry), `acceleration`,
+//!   `commit` (participants writing output), record and rest; then finish
+//!   and exit;
+//! - the overhead without the participants' own set-up and output: minus
+//!   the longer of the two set-ups (before + after registering, as each
+//!   reports it; they run at the same time) and the output seconds they
+//!   report for commits and finish.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -57,11 +62,23 @@ fn refine_cells(text: &str, factor: usize) -> Result<String, String> {
 struct Measured {
     wall: f64,
     loop_seconds: f64,
-    /// Seconds after start: both participants launched, both registered
-    /// (their own set-up done), transfer built.
+    /// Seconds after start: both participants launched, both registered,
+    /// transfer built, record started, loop over, finished, exited.
     launched: f64,
     registered: f64,
     transfer_built: f64,
+    record_started: f64,
+    finished: f64,
+    /// Participants' set-up before registering (solid, fluid) and after
+    /// (first advance), as they report it.
+    setup_before: [f64; 2],
+    setup_after: [f64; 2],
+    /// Of the first advance round trips, the wait for that set-up.
+    setup_wait: f64,
+    /// Output seconds the participants report: commits (sum) and finish
+    /// (the longer: they finish at the same time).
+    commit_output: f64,
+    finish_output: f64,
     solve: f64,
     exchange: f64,
     transfer: f64,
@@ -69,6 +86,36 @@ struct Measured {
     commit: f64,
     iterations: usize,
     steps: usize,
+    load: [String; 2],
+}
+
+impl Measured {
+    fn setup(&self) -> f64 {
+        (0..2)
+            .map(|p| self.setup_before[p] + self.setup_after[p])
+            .fold(0.0, f64::max)
+    }
+    fn own(&self) -> f64 {
+        self.wall - self.solve - self.setup() - self.commit_output - self.finish_output
+    }
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "?".into())
+}
+
+/// The numbers after `key` in `line` ("... key 0.123 s ..."), in order.
+fn numbers_after(line: &str, key: &str) -> Vec<f64> {
+    line.find(key)
+        .map(|i| {
+            line[i + key.len()..]
+                .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-' || c == 'e'))
+                .filter_map(|w| w.parse::<f64>().ok())
+                .collect()
+        })
+        .unwrap_or_default()
 }
 
 /// Seconds from the coordinator's start at which a stderr line containing
@@ -84,12 +131,14 @@ fn at(lines: &[(f64, String)], needle: &str) -> Option<f64> {
 fn run_once(coordinator: &Path, case: &Path, dir: &Path) -> Result<Measured, String> {
     use std::io::BufRead;
     let _ = std::fs::remove_dir_all(dir);
+    let load_before = load_average();
     let started = Instant::now();
     let mut child = Command::new(coordinator)
         .args(["up", "--quiet", "--output"])
         .arg(dir)
         .arg(case)
         .env("RUST_LOG", "info")
+        .env("NO_COLOR", "1")
         .stderr(std::process::Stdio::piped())
         .stdout(std::process::Stdio::null())
         .spawn()
@@ -124,8 +173,33 @@ fn run_once(coordinator: &Path, case: &Path, dir: &Path) -> Result<Measured, Str
         .ok_or_else(|| format!("no loop time in the coordinator's output:\n{err}"))?;
     let missing = |what: &str| format!("no `{what}` line in the coordinator's output:\n{err}");
     let launched = at(&lines, "started fluid").ok_or_else(|| missing("started fluid"))?;
-    let registered = at(&lines, "registered").ok_or_else(|| missing("registered"))?;
+    let registered = at(&lines, "both registered").ok_or_else(|| missing("both registered"))?;
     let transfer_built = at(&lines, "transfer: ").ok_or_else(|| missing("transfer"))?;
+    let record_started = at(&lines, "record started").ok_or_else(|| missing("record started"))?;
+    let finished = at(&lines, "finished in ").ok_or_else(|| missing("finished in"))?;
+    let line = |needle: &str| {
+        lines
+            .iter()
+            .rev()
+            .find(|(_, l)| l.contains(needle))
+            .map(|(_, l)| l.as_str())
+            .unwrap_or("")
+    };
+    let before = |who: &str| {
+        numbers_after(line("both registered"), &format!("{who} "))
+            .first()
+            .copied()
+            .unwrap_or(0.0)
+    };
+    let finish_output = ["solid", "fluid"]
+        .iter()
+        .map(|who| {
+            numbers_after(line("participants' last output"), &format!("{who} "))
+                .first()
+                .copied()
+                .unwrap_or(0.0)
+        })
+        .fold(0.0, f64::max);
     let record = RunRecord::read(&dir.join("run.mcap")).map_err(|e| e.to_string())?;
     let sum = |key: &str| -> f64 {
         record
@@ -134,24 +208,31 @@ fn run_once(coordinator: &Path, case: &Path, dir: &Path) -> Result<Measured, Str
             .filter_map(|i| i.timings.get(key))
             .sum()
     };
+    let step_sum =
+        |key: &str| -> f64 { record.steps.iter().filter_map(|s| s.timings.get(key)).sum() };
     let solve = sum("fluid_advance") + sum("solid_advance");
+    let setup_wait = sum("fluid_setup_wait") + sum("solid_setup_wait");
     Ok(Measured {
         wall,
         loop_seconds,
         launched,
         registered,
         transfer_built,
+        record_started,
+        finished,
+        setup_before: [before("solid"), before("fluid")],
+        setup_after: [sum("solid_setup"), sum("fluid_setup")],
+        setup_wait,
+        commit_output: step_sum("fluid_commit") + step_sum("solid_commit"),
+        finish_output,
         solve,
-        exchange: sum("fluid") + sum("solid") - solve,
+        exchange: sum("fluid") + sum("solid") - solve - setup_wait,
         transfer: sum("transfer"),
         acceleration: sum("acceleration"),
-        commit: record
-            .steps
-            .iter()
-            .filter_map(|s| s.timings.get("commit"))
-            .sum(),
+        commit: step_sum("commit"),
         iterations: record.iterations.len(),
         steps: record.steps.len(),
+        load: [load_before, load_average()],
     })
 }
 
@@ -191,13 +272,15 @@ fn main() -> Result<(), String> {
             let m = run_once(&coordinator, &case_copy, &scratch.join("run"))?;
             let over = m.wall - m.solve;
             println!(
-                "run {r}: wall {:.3} s, solve {:.3} s, overhead {:.3} s = {:.1} % (set-up until registered {:.3} s, loop {:.3} s)",
+                "run {r}: wall {:.3} s, solve {:.3} s, overhead {:.3} s = {:.1} %, without the participants' set-up and output {:.3} s = {:.1} % (load average {} before, {} after)",
                 m.wall,
                 m.solve,
                 over,
                 100.0 * over / m.wall,
-                m.registered - m.launched,
-                m.loop_seconds,
+                m.own(),
+                100.0 * m.own() / m.wall,
+                m.load[0],
+                m.load[1],
             );
             runs.push(m);
         }
@@ -210,11 +293,13 @@ fn main() -> Result<(), String> {
     runs.sort_by(|a, b| a.wall.total_cmp(&b.wall));
     let m = &runs[runs.len() / 2];
     let over = m.wall - m.solve;
-    let setup = m.registered - m.launched;
-    let after_loop = m.wall - m.transfer_built - m.loop_seconds;
-    let in_loop_rest =
-        m.loop_seconds - m.solve - m.exchange - m.transfer - m.acceleration - m.commit;
-    let own = over - setup - m.commit;
+    let in_loop_rest = m.loop_seconds
+        - m.solve
+        - m.setup_wait
+        - m.exchange
+        - m.transfer
+        - m.acceleration
+        - m.commit;
     let pct = |x: f64| 100.0 * x / m.wall;
     println!(
         "median of {}: {} (refine {refine}), {} steps, {} iterations: wall {:.3} s, solve {:.3} s ({:.1} %), overhead = wall - solve {:.3} s ({:.1} %)",
@@ -229,16 +314,27 @@ fn main() -> Result<(), String> {
         pct(over)
     );
     println!(
-        "  zenoh + launch {:.3} s ({:.1} %), participants' set-up until registered {:.3} s ({:.1} %), meshes + transfer build {:.3} s ({:.1} %)",
+        "  zenoh + launch {:.3} s ({:.1} %), until both registered {:.3} s ({:.1} %), meshes + transfer build {:.3} s ({:.1} %), record start {:.3} s ({:.1} %)",
         m.launched,
         pct(m.launched),
-        setup,
-        pct(setup),
+        m.registered - m.launched,
+        pct(m.registered - m.launched),
         m.transfer_built - m.registered,
-        pct(m.transfer_built - m.registered)
+        pct(m.transfer_built - m.registered),
+        m.record_started - m.transfer_built,
+        pct(m.record_started - m.transfer_built),
     );
     println!(
-        "  in the loop: exchange {:.4} s ({:.2} %), transfer {:.4} s ({:.2} %), acceleration {:.4} s ({:.2} %), commit (participants' output) {:.4} s ({:.2} %), record and rest {:.4} s ({:.2} %)",
+        "  participants' set-up (own work) before registering: solid {:.3} s, fluid {:.3} s; after: solid {:.3} s, fluid {:.3} s; the first advances waited {:.3} s ({:.1} %) for it",
+        m.setup_before[0],
+        m.setup_before[1],
+        m.setup_after[0],
+        m.setup_after[1],
+        m.setup_wait,
+        pct(m.setup_wait)
+    );
+    println!(
+        "  in the loop: exchange {:.4} s ({:.2} %), transfer {:.4} s ({:.2} %), acceleration {:.4} s ({:.2} %), commit {:.4} s ({:.2} %; participants' output {:.4} s), record and rest {:.4} s ({:.2} %)",
         m.exchange,
         pct(m.exchange),
         m.transfer,
@@ -247,15 +343,26 @@ fn main() -> Result<(), String> {
         pct(m.acceleration),
         m.commit,
         pct(m.commit),
+        m.commit_output,
         in_loop_rest,
         pct(in_loop_rest)
     );
     println!(
-        "  record set-up, finish and exit {:.3} s ({:.1} %); overhead without the participants' set-up and output {:.3} s ({:.1} %)",
-        after_loop,
-        pct(after_loop),
-        own,
-        pct(own)
+        "  after the loop: finish {:.3} s ({:.1} %; participants' last output {:.3} s), exit {:.3} s ({:.1} %)",
+        m.finished - m.record_started - m.loop_seconds,
+        pct(m.finished - m.record_started - m.loop_seconds),
+        m.finish_output,
+        m.wall - m.finished,
+        pct(m.wall - m.finished),
+    );
+    println!(
+        "  overhead without the participants' set-up ({:.3} s, the longer of the two) and output ({:.3} s): {:.3} s ({:.1} %); load average {} before, {} after",
+        m.setup(),
+        m.commit_output + m.finish_output,
+        m.own(),
+        pct(m.own()),
+        m.load[0],
+        m.load[1]
     );
     Ok(())
 }

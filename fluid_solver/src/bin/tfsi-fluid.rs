@@ -102,14 +102,21 @@ fn participant(config: &std::path::Path, output: &std::path::Path) -> Result<(),
     let run = std::env::var(ENV_RUN)
         .map_err(|_| format!("{ENV_RUN} is not set (the coordinator sets it)"))?;
     let name = std::env::var(ENV_PARTICIPANT).unwrap_or_else(|_| "fluid".to_string());
-    let p = tfsi_fluid::participant::FluidParticipant::new(config, output, &run, &name)
+    // Register with the mesh first; the solver is built while the
+    // coordinator builds the transfer.
+    let setup = tfsi_fluid::participant::FluidSetup::new(config, output, &run, &name)
         .map_err(|e| e.to_string())?;
     let options = tfsi_protocol::ServeOptions::from_env().map_err(|e| e.to_string())?;
-    let summary = tfsi_protocol::serve(&options, &run, &name, p).map_err(|e| e.to_string())?;
+    let (summary, solver) =
+        tfsi_protocol::serve_staged(&options, &run, &name, setup).map_err(|e| e.to_string())?;
     tracing::info!(
         "fluid: finished after {} advances, {} commits",
         summary.advances,
         summary.commits
     );
+    // The process exits next and the OS takes its memory back at once;
+    // freeing the factorisations piece by piece only delays the exit the
+    // coordinator waits for. Its output is written and closed already.
+    std::mem::forget(solver);
     Ok(())
 }
