@@ -17,6 +17,9 @@ pub struct SolidConfig {
     pub material: Material,
     #[serde(default)]
     pub time: TimeConfig,
+    /// How heat storage rho c ∫ N_i N_j enters the heat equation.
+    #[serde(default)]
+    pub heat_capacity: HeatCapacity,
     #[serde(default)]
     pub dirichlet: Vec<DirichletBc>,
     #[serde(default)]
@@ -43,6 +46,28 @@ pub enum Analysis {
     QuasiStatic,
     /// No inertia, no heat capacity: one steady thermo-elastic solve per step.
     Steady,
+}
+
+/// Discretisation of the heat capacity matrix.
+///
+/// `consistent` (the default) integrates rho c N_i N_j exactly; its
+/// off-diagonal entries are positive, so a sudden cold boundary or heat sink
+/// on a cell thinner than one step's heated skin, sqrt(kappa dt), pushes
+/// the neighbouring nodes the wrong way (over- and undershoots: no discrete
+/// maximum principle). `lumped` puts each cell's row sums on the diagonal
+/// (for 6-node triangles, whose vertex rows sum to zero, the diagonal scaled
+/// to the cell's total instead: the HRZ lumping, identical to the row sum
+/// for linear and tensor-product elements); with implicit Euler and a
+/// conduction matrix with non-positive off-diagonals the step then keeps
+/// every temperature within the bounds of the data. The default stays
+/// `consistent` so that runs made before the option existed reproduce;
+/// coupled cases with penalty heat loads on thin cells should use `lumped`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum HeatCapacity {
+    #[default]
+    Consistent,
+    Lumped,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -13,7 +13,7 @@ pub mod participant;
 pub mod solver;
 pub mod standalone;
 
-pub use config::SolidConfig;
+pub use config::{HeatCapacity, SolidConfig};
 pub use solver::{ExternalLoads, SolidSolver, State, StepFactorization};
 
 #[derive(Debug, thiserror::Error)]

@@ -13,6 +13,7 @@ use tfsi_mesh::fe::CellValues;
 use tfsi_mesh::sparse::{csr_from_parts, Csr};
 use tfsi_mesh::{CellKind, Expr, Mesh};
 
+use crate::config::HeatCapacity;
 use crate::material::Material;
 
 /// Effective material coefficients after the optional overlap correction.
@@ -53,7 +54,8 @@ pub struct Operators {
     pub stiffness: Csr,
     /// Thermal stress coupling G_{(i,a), j} = ∫ beta N_j dN_i/dx_a: (dim n) x n.
     pub thermal_stress: Csr,
-    /// Heat capacity rho c N_i N_j: n x n.
+    /// Heat capacity rho c N_i N_j: n x n (diagonal when lumped, on the
+    /// same pattern as the conduction matrix).
     pub heat_capacity: Csr,
     /// Conduction k ∇N_i·∇N_j: n x n.
     pub conduction: Csr,
@@ -195,7 +197,13 @@ fn locate(mesh: &Mesh, cell: usize) -> (usize, usize) {
 /// All five local matrices of one cell in one pass over its quadrature points.
 /// The symmetric ones are computed on one triangle and mirrored, so the
 /// assembled operators are symmetric to the last bit.
-fn local_matrices(cv: &CellValues, dim: usize, k: &Coefficients, out: &mut [f64]) {
+fn local_matrices(
+    cv: &CellValues,
+    dim: usize,
+    k: &Coefficients,
+    heat_capacity: HeatCapacity,
+    out: &mut [f64],
+) {
     let nn = cv.n_nodes;
     let m = nn * dim;
     out.iter_mut().for_each(|v| *v = 0.0);
@@ -241,12 +249,36 @@ fn local_matrices(cv: &CellValues, dim: usize, k: &Coefficients, out: &mut [f64]
             cond[i * nn + j] = cond[j * nn + i];
         }
     }
+    if heat_capacity == HeatCapacity::Lumped {
+        lump(cap, nn);
+    }
     // Stiffness: node blocks (i, j >= i) were computed in full; the lower
     // triangle is their mirror (also inside the diagonal blocks).
     for r in 0..m {
         for c in 0..r {
             stiff[r * m + c] = stiff[c * m + r];
         }
+    }
+}
+
+/// Replace a symmetric nn x nn cell matrix by its row-sum diagonal, or, when
+/// a row sum is not positive (the vertex rows of a 6-node triangle sum to
+/// zero), by its diagonal scaled to the cell's total (HRZ). The total is
+/// kept either way, so the lumped matrix stores the same heat.
+fn lump(m: &mut [f64], nn: usize) {
+    let rows: Vec<f64> = (0..nn)
+        .map(|i| m[i * nn..(i + 1) * nn].iter().sum())
+        .collect();
+    let total: f64 = rows.iter().sum();
+    let diag: Vec<f64> = if rows.iter().all(|&r| r > 1e-12 * total) {
+        rows
+    } else {
+        let trace: f64 = (0..nn).map(|i| m[i * nn + i]).sum();
+        (0..nn).map(|i| m[i * nn + i] * total / trace).collect()
+    };
+    m.iter_mut().for_each(|v| *v = 0.0);
+    for (i, d) in diag.into_iter().enumerate() {
+        m[i * nn + i] = d;
     }
 }
 
@@ -259,6 +291,11 @@ impl Operators {
     /// value arrays laid out on the node graph's pattern (no triplets, no
     /// sort); the local work runs on the rayon pool.
     pub fn assemble(mesh: &Mesh, k: &Coefficients) -> Self {
+        Self::assemble_with(mesh, k, HeatCapacity::Consistent)
+    }
+
+    /// [`Self::assemble`] with the heat capacity matrix consistent or lumped.
+    pub fn assemble_with(mesh: &Mesh, k: &Coefficients, heat_capacity: HeatCapacity) -> Self {
         let dim = mesh.dim;
         let n = mesh.n_points();
         let nc = mesh.n_cells();
@@ -300,7 +337,7 @@ impl Operators {
                         // Meshes are validated on load; a degenerate cell here is a bug.
                         cv.reinit(&s.coords, dim)
                             .expect("mesh validated before assembly");
-                        local_matrices(cv, dim, k, out);
+                        local_matrices(cv, dim, k, heat_capacity, out);
                     },
                 );
             for i in 0..count {

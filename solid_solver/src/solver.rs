@@ -167,7 +167,7 @@ impl SolidSolver {
             heat_fluxes.push(resolve("heat_flux", k, &q.boundary, vec![q.value.clone()])?);
         }
 
-        let operators = Operators::assemble(&mesh, &coefficients);
+        let operators = Operators::assemble_with(&mesh, &coefficients, config.heat_capacity);
         let committed = initial_state(&config, &mesh);
         let mut solver = SolidSolver {
             mesh,

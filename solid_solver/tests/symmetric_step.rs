@@ -7,12 +7,16 @@ mod common;
 use common::*;
 use tfsi_mesh::generate::Shape;
 use tfsi_mesh::sparse::{csr_mul, Csr, FactorKind};
-use tfsi_solid::{ExternalLoads, SolidSolver, StepFactorization};
+use tfsi_solid::{ExternalLoads, HeatCapacity, SolidSolver, StepFactorization};
 
 /// A strongly coupled block (large expansion, so the thermo-elastic terms
 /// matter), clamped and held at T0 below, heated and pushed on the right,
 /// with a body force: every block of the step matrix is active.
 fn coupled(analysis: &str, mesh: tfsi_mesh::Mesh) -> SolidSolver {
+    coupled_with(analysis, mesh, HeatCapacity::Consistent)
+}
+
+fn coupled_with(analysis: &str, mesh: tfsi_mesh::Mesh, heat_capacity: HeatCapacity) -> SolidSolver {
     let dim = mesh.dim;
     let zero_z = if dim == 3 { "z = 0.0\n" } else { "" };
     let traction = if dim == 3 {
@@ -36,7 +40,9 @@ fn coupled(analysis: &str, mesh: tfsi_mesh::Mesh) -> SolidSolver {
          [[heat_flux]]\nboundary = \"right\"\nvalue = 1e5\n\
          [initial]\ntemperature = \"300 + 20 * y\"\n"
     );
-    solver(&body, mesh)
+    let mut cfg = config(&body);
+    cfg.heat_capacity = heat_capacity;
+    SolidSolver::new(cfg, mesh).unwrap()
 }
 
 fn loads(mesh: &tfsi_mesh::Mesh) -> ExternalLoads {
@@ -59,9 +65,13 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
 
 /// Three steps each way; the two factorisations must agree to round-off.
 fn compare(analysis: &str, mesh: tfsi_mesh::Mesh) {
+    compare_with(analysis, mesh, HeatCapacity::Consistent)
+}
+
+fn compare_with(analysis: &str, mesh: tfsi_mesh::Mesh, heat_capacity: HeatCapacity) {
     let ext = loads(&mesh);
-    let mut sym = coupled(analysis, mesh.clone());
-    let mut lu = coupled(analysis, mesh);
+    let mut sym = coupled_with(analysis, mesh.clone(), heat_capacity);
+    let mut lu = coupled_with(analysis, mesh, heat_capacity);
     lu.set_step_factorization(StepFactorization::Lu);
     for step in 0..3 {
         let a = sym.solve_step(1e-3, &ext).unwrap().clone();
@@ -104,6 +114,16 @@ fn ldlt_step_equals_lu_step_quasi_static_2d_triangles() {
     let mut m = square(6, Shape::Triangle);
     perturb(&mut m, 1.0 / 6.0, 0.2, 3);
     compare("quasi_static", m);
+}
+
+#[test]
+fn ldlt_step_equals_lu_step_with_lumped_heat_capacity() {
+    // The lumped heat block is diagonal but still negative definite after
+    // scaling: the quasi-definite LDLᵀ step must hold for it too.
+    compare_with("transient", square(6, Shape::Quad), HeatCapacity::Lumped);
+    let mut m = square(6, Shape::Triangle);
+    perturb(&mut m, 1.0 / 6.0, 0.2, 5);
+    compare_with("quasi_static", m, HeatCapacity::Lumped);
 }
 
 #[test]

@@ -6,7 +6,7 @@ mod common;
 use common::*;
 use tfsi_mesh::generate::{rectangle, Shape};
 use tfsi_solid::output::cell_stress;
-use tfsi_solid::ExternalLoads;
+use tfsi_solid::{ExternalLoads, HeatCapacity, SolidSolver};
 
 const E: f64 = 70e9;
 const NU: f64 = 0.3;
@@ -130,7 +130,7 @@ fn fully_constrained_block_carries_beta_dt() {
 }
 
 /// Semi-infinite conduction: T(x, t) = T1 + (T0 - T1) erf(x / (2 sqrt(kappa t))).
-fn erfc_error(nx: usize, steps: usize) -> f64 {
+fn erfc_error(nx: usize, steps: usize, heat_capacity: HeatCapacity) -> f64 {
     let (length, t_end) = (1.0, 0.01);
     let mesh = rectangle([0.0, 0.0], [length, 0.02], nx, 1, Shape::Quad).unwrap();
     // kappa = k / (rho c) = 1 m^2/s; no expansion, mechanics held fixed.
@@ -141,7 +141,9 @@ fn erfc_error(nx: usize, steps: usize) -> f64 {
          [[dirichlet]]\nboundary = \"left\"\ntemperature = 400.0\nx = 0.0\ny = 0.0\n",
         t_end / steps as f64
     );
-    let mut s = solver(&body, mesh.clone());
+    let mut cfg = config(&body);
+    cfg.heat_capacity = heat_capacity;
+    let mut s = SolidSolver::new(cfg, mesh.clone()).unwrap();
     for _ in 0..steps {
         s.solve_step(t_end / steps as f64, &ExternalLoads::default())
             .unwrap();
@@ -158,16 +160,20 @@ fn erfc_error(nx: usize, steps: usize) -> f64 {
 
 #[test]
 fn transient_conduction_matches_erfc_and_converges() {
-    let coarse = erfc_error(100, 50);
-    let fine = erfc_error(200, 200);
-    eprintln!("erfc: max error / dT = {coarse:.3e} (h = 1/100, 50 steps), {fine:.3e} (h = 1/200, 200 steps)");
-    assert!(fine < 5e-3, "fine error {fine:e}");
-    // Implicit Euler is first order in time: quartering dt (and halving h)
-    // should cut the error by well over half.
-    assert!(
-        fine < 0.5 * coarse,
-        "no convergence: {coarse:e} -> {fine:e}"
-    );
+    // Both heat capacity forms: lumping changes the time-derivative term by
+    // O(h^2), so the lumped form must converge to the same erfc profile.
+    for heat_capacity in [HeatCapacity::Consistent, HeatCapacity::Lumped] {
+        let coarse = erfc_error(100, 50, heat_capacity);
+        let fine = erfc_error(200, 200, heat_capacity);
+        eprintln!("erfc ({heat_capacity:?}): max error / dT = {coarse:.3e} (h = 1/100, 50 steps), {fine:.3e} (h = 1/200, 200 steps)");
+        assert!(fine < 5e-3, "{heat_capacity:?}: fine error {fine:e}");
+        // Implicit Euler is first order in time: quartering dt (and halving h)
+        // should cut the error by well over half.
+        assert!(
+            fine < 0.5 * coarse,
+            "{heat_capacity:?}: no convergence: {coarse:e} -> {fine:e}"
+        );
+    }
 }
 
 #[test]
