@@ -5,9 +5,15 @@ estimate per value, against the conduction-only wall layer and the paper's
 estimates; tables.
 
     python3 scripts/figures/asperities.py OUT_DIR coarse=RUN medium=RUN fine=RUN
+
+Runs are `coordinator up` directories named <backend>_<resolution>
+(scripts/benchmark.sh). Where the other backend's runs exist next to them
+(builtin_medium <-> openfoam_medium), both backends' profiles at x = 2 m go
+side by side into profiles_x2_backends.png and backends.md/.csv.
 """
 
 import math
+import os
 import sys
 
 import matplotlib
@@ -37,6 +43,34 @@ def simpson_mean(y, v):
     return total / (y[-1] - y[0])
 
 
+def profile(mesh):
+    """(y, T, faces) across x = 2 m; faces (the cell boundaries along y) only
+    for cell data (the OpenFOAM fluid), whose mean is then the exact
+    finite-volume integral sum(T_i dy_i) rather than Simpson's rule."""
+    y, v = T.line(mesh, 0, X_PROBE, "temperature")
+    faces = None
+    if T.is_cell_data(mesh, "temperature"):
+        faces = np.unique(np.round(mesh.points[:, 1], 12))
+        if len(faces) != len(y) + 1:
+            raise SystemExit(f"cell column at x = {X_PROBE} m: {len(y)} cells but {len(faces)} "
+                             "distinct y of points; not a structured grid")
+    return y, v, faces
+
+
+def section_mean(y, v, faces):
+    if faces is None:
+        return simpson_mean(y, v)
+    return float(np.sum(v * np.diff(faces)) / (faces[-1] - faces[0]))
+
+
+def sibling(run, backend):
+    """The same resolution's run of another backend: .../builtin_medium -> .../openfoam_medium."""
+    head, name = os.path.split(os.path.normpath(run))
+    res = name.split("_", 1)[-1]
+    other = os.path.join(head, f"{backend}_{res}")
+    return other if os.path.isfile(os.path.join(other, "fluid.pvd")) else None
+
+
 def richardson(fc, fm, ff):
     """Observed order and error estimate of the fine value (refinement 2).
     Monotone convergence: p = log2((fc - fm)/(fm - ff)), error (fm - ff)/(2^p - 1).
@@ -63,28 +97,117 @@ def maybe_at_time(run, participant, t):
         return None
 
 
-def main(out, *pairs):
-    runs = dict(p.split("=", 1) for p in pairs)
-    if not runs:
-        raise SystemExit("no asperities runs found: run scripts/benchmark.sh asperities first")
-    order = [r for r in ("coarse", "medium", "fine") if r in runs]
+def profiles(runs, order):
+    """prof[(res, t)] = (y, T, faces) and, per time, the resolutions that reached it."""
     prof = {}
     for res in order:
         for t in TIMES:
             m = maybe_at_time(runs[res], "fluid", t)
             if m is not None:
-                prof[(res, t)] = T.line(m, 0, X_PROBE, "temperature")
+                prof[(res, t)] = profile(m)
     # A run still going (or stopped) contributes the times it reached.
     have = {t: [r for r in order if (r, t) in prof] for t in TIMES}
-    best = order[-1]
+    return prof, have
+
+
+def estimate_rows(prof, have):
+    """[t, quantity, coarse, medium, fine, observed order, error estimate of the finest]."""
+    rows = []
+    for t in TIMES:
+        if not have[t]:
+            continue
+        quantities = []
+        for ys in Y_SAMPLES:
+            vals = [float(np.interp(ys, *prof[(r, t)][:2])) for r in have[t]]
+            quantities.append((f"T(y = {ys:g} m)", vals))
+        quantities.append(("cross-section mean T", [section_mean(*prof[(r, t)]) for r in have[t]]))
+        for name, vals in quantities:
+            by_res = dict(zip(have[t], vals))
+            row = [t, name] + [by_res.get(r, float("nan")) for r in ("coarse", "medium", "fine")]
+            if len(vals) == 3:
+                p, err = richardson(*vals)
+                row += [p, err]
+            elif len(vals) == 2:
+                # Two levels: |finer - coarser| bounds the finer's error
+                # for any order p >= 1 (it is (2^p - 1) times the estimate).
+                row += [float("nan"), abs(vals[1] - vals[0])]
+            else:
+                row += [float("nan"), float("nan")]
+            rows.append(row)
+    return rows
+
+
+def finest(row):
+    """(value, resolution) of the finest grid in an estimate row."""
+    for res, v in zip(("fine", "medium", "coarse"), (row[4], row[3], row[2])):
+        if not math.isnan(v):
+            return v, res
+    return float("nan"), ""
+
+
+def compare_backends(out, runs, order, rows, backend):
+    """Both backends' finest values with their estimates, side by side, and
+    their profiles on the same axes (when the other backend's runs exist)."""
+    here = os.path.basename(os.path.normpath(runs[order[0]])).split("_", 1)[0]
+    other_runs = {r: sibling(runs[r], backend) for r in order}
+    other_runs = {r: d for r, d in other_runs.items() if d}
+    if here == backend or not other_runs:
+        return
+    other_order = [r for r in ("coarse", "medium", "fine") if r in other_runs]
+    oprof, ohave = profiles(other_runs, other_order)
+    orows = {(r[0], r[1]): r for r in estimate_rows(oprof, ohave)}
+    table = []
+    for r in rows:
+        o = orows.get((r[0], r[1]))
+        if o is None:
+            continue
+        (va, ra), (vb, rb) = finest(r), finest(o)
+        table.append([r[0], r[1], va, ra, r[6], vb, rb, o[6], vb - va,
+                      abs(vb - va) <= (r[6] if not math.isnan(r[6]) else 0) + (o[6] if not math.isnan(o[6]) else 0)])
+    T.write_table(f"{out}/backends", ["t [s]", "quantity", f"{here} [K]", f"{here} grid", f"{here} estimate [K]",
+                                      f"{backend} [K]", f"{backend} grid", f"{backend} estimate [K]",
+                                      f"{backend} - {here} [K]", "within the sum of the estimates"], table)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+    for t in TIMES:
+        if not ohave[t]:
+            continue
+        res = ohave[t][-1]
+        yb, vb, _ = oprof[(res, t)]
+        l, = ax[0].plot(vb, yb, "--", label=f"{backend} ({res}), t = {t:g} s")
+        ax[1].plot(vb[yb < 0.011], yb[yb < 0.011] * 1000, "s", color=l.get_color(), ms=4)
+        mine = [r for r in order if (r, t) in PROF_HERE]
+        if mine:
+            ya, va, _ = PROF_HERE[(mine[-1], t)]
+            ax[0].plot(va, ya, "-", color=l.get_color(), lw=0.9, label=f"{here} ({mine[-1]})")
+            ax[1].plot(va[ya < 0.011], ya[ya < 0.011] * 1000, "o", color=l.get_color(), ms=4, mfc="none")
+        yy = np.linspace(0, 0.01, 200)
+        ax[1].plot(wall_layer(yy, t), yy * 1000, color=l.get_color(), lw=0.6)
+    ax[0].axvline(420, color="grey", ls="-.", lw=0.8, label="paper: ~420 K")
+    ax[0].set_xlabel("T [K]"); ax[0].set_ylabel("y [m]"); ax[0].legend(fontsize=7)
+    ax[0].set_title(f"T across x = 2 m: {here} (solid) and {backend} (dashed)")
+    ax[1].set_xlabel("T [K]"); ax[1].set_ylabel("y [mm]")
+    ax[1].set_title("bottom wall layer: erfc (lines), o " + here + ", s " + backend)
+    fig.tight_layout(); fig.savefig(f"{out}/profiles_x2_backends.png", dpi=110)
+
+
+PROF_HERE = {}
+
+
+def main(out, *pairs):
+    runs = dict(p.split("=", 1) for p in pairs)
+    if not runs:
+        raise SystemExit("no asperities runs found: run scripts/benchmark.sh asperities first")
+    order = [r for r in ("coarse", "medium", "fine") if r in runs]
+    prof, have = profiles(runs, order)
+    PROF_HERE.update(prof)
     best_t = {t: have[t][-1] for t in TIMES if have[t]}
     # Profiles at x = 2 m.
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
     for t in best_t:
-        y, v = prof[(best_t[t], t)]
+        y, v, _ = prof[(best_t[t], t)]
         l, = ax[0].plot(v, y, label=f"t = {t:g} s ({best_t[t]})")
         for res, style in zip(have[t][:-1], [":", "--"]):
-            yc, vc = prof[(res, t)]
+            yc, vc, _ = prof[(res, t)]
             ax[0].plot(vc, yc, style, color=l.get_color(), lw=0.8)
         yy = np.linspace(0, 0.01, 200)
         ax[1].plot(wall_layer(yy, t), yy * 1000, color=l.get_color(), lw=0.8)
@@ -98,32 +221,13 @@ def main(out, *pairs):
     fig.tight_layout(); fig.savefig(f"{out}/profiles_x2.png", dpi=110)
 
     # Values with error estimates.
-    rows = []
-    for t in best_t:
-        quantities = []
-        for ys in Y_SAMPLES:
-            vals = [float(np.interp(ys, *prof[(r, t)])) for r in have[t]]
-            quantities.append((f"T(y = {ys:g} m)", vals))
-        quantities.append(("cross-section mean T", [simpson_mean(*prof[(r, t)]) for r in have[t]]))
-        for name, vals in quantities:
-            by_res = dict(zip(have[t], vals))
-            row = [t, name] + [by_res.get(r, float("nan")) for r in ("coarse", "medium", "fine")]
-            if len(vals) == 3:
-                p, err = richardson(*vals)
-                row += [p, err]
-            elif len(vals) == 2:
-                # Two levels: |medium - coarse| bounds the medium's error
-                # for any order p >= 1 (it is (2^p - 1) times the estimate).
-                row += [float("nan"), abs(vals[1] - vals[0])]
-            else:
-                row += [float("nan"), float("nan")]
-            rows.append(row)
+    rows = estimate_rows(prof, have)
     exact_mean = {t: T_IN + 2 * (T_WALL - T_IN) * 2 * math.sqrt(KAPPA_F * t / math.pi) for t in TIMES}
-    for t in TIMES:
-        rows.append([t, "conduction-only mean (erfc layers)", exact_mean[t], "", "", "", ""])
+    table = rows + [[t, "conduction-only mean (erfc layers)", exact_mean[t], "", "", "", ""] for t in TIMES]
     header = ["t [s]", "quantity"] + [f"{r} [K]" for r in ("coarse", "medium", "fine")] + [
-        "observed order", "error estimate of the finest [K] (Richardson; |medium - coarse| with two levels)"]
-    T.write_table(f"{out}/profile_x2", header, rows)
+        "observed order", "error estimate of the finest [K] (Richardson; |finer - coarser| with two levels)"]
+    T.write_table(f"{out}/profile_x2", header, table)
+    compare_backends(out, runs, order, rows, "openfoam")
 
     # Snapshots (finest run).
     fig, ax = plt.subplots(len(TIMES), 2, figsize=(13, 2.4 * len(TIMES)))
@@ -133,11 +237,21 @@ def main(out, *pairs):
         m = T.at_time(runs[best_t[t]], "fluid", t)
         tri = T.linear_cells(m)
         p = m.points
-        pc = ax[i, 0].tripcolor(p[:, 0], p[:, 1], tri, m.point_data["temperature"], cmap="coolwarm",
-                                shading="gouraud", vmin=T_IN, vmax=T_WALL)
+        if T.is_cell_data(m, "temperature"):
+            # One value a cell: both triangles of a quad get it.
+            _, tc = T.sample(m, "temperature")
+            args, kw = (), dict(facecolors=np.concatenate([tc, tc]))
+            speed = np.concatenate([T.speed(m)] * 2)
+        else:
+            args, kw = (m.point_data["temperature"],), dict(shading="gouraud")
+            speed = T.speed(m)
+        pc = ax[i, 0].tripcolor(p[:, 0], p[:, 1], tri, *args, cmap="coolwarm", vmin=T_IN, vmax=T_WALL, **kw)
         fig.colorbar(pc, ax=ax[i, 0]); ax[i, 0].set_aspect("equal")
         ax[i, 0].set_title(f"T [K], t = {t:g} s ({best_t[t]})")
-        pc = ax[i, 1].tripcolor(p[:, 0], p[:, 1], tri, T.speed(m), shading="gouraud")
+        if T.is_cell_data(m, "temperature"):
+            pc = ax[i, 1].tripcolor(p[:, 0], p[:, 1], tri, facecolors=speed)
+        else:
+            pc = ax[i, 1].tripcolor(p[:, 0], p[:, 1], tri, speed, shading="gouraud")
         fig.colorbar(pc, ax=ax[i, 1]); ax[i, 1].set_aspect("equal")
         ax[i, 1].set_title(f"|u| [m/s], t = {t:g} s")
         for a in ax[i]:
