@@ -193,6 +193,31 @@ def compare_backends(out, runs, order, rows, backend):
 PROF_HERE = {}
 
 
+def gap_zigzag(out, runs, order):
+    """Cell-to-cell oscillation of u_x on the grid line y = 0.5 m through the
+    first gap (1 < x < 2 m): the largest |u_i - (u_{i-1} + u_{i+1})/2| against
+    the largest speed there, and how often the second difference changes
+    sign from one node (or cell) to the next (near 0 for a smooth profile)."""
+    rows = []
+    for res in order:
+        for t in TIMES:
+            m = maybe_at_time(runs[res], "fluid", t)
+            if m is None:
+                continue
+            x, u = T.line(m, 1, 0.5, "velocity", component=0)
+            sel = (x > 1.0) & (x < 2.0)
+            x, u = x[sel], u[sel]
+            if len(u) < 4:
+                continue
+            second = u[1:-1] - 0.5 * (u[:-2] + u[2:])
+            alternating = float(np.mean(np.sign(second[1:]) != np.sign(second[:-1])))
+            rows.append([res, t, float(np.abs(u).max()), float(np.abs(second).max()),
+                         float(np.abs(second).max() / np.abs(u).max()), alternating, len(u)])
+    T.write_table(f"{out}/gap_zigzag", ["resolution", "t [s]", "max u_x [m/s]",
+                                        "max |u_i - (u_i-1 + u_i+1)/2| [m/s]", "relative to max u_x",
+                                        "fraction of sign changes of the second difference", "points"], rows)
+
+
 def main(out, *pairs):
     runs = dict(p.split("=", 1) for p in pairs)
     if not runs:
@@ -228,6 +253,7 @@ def main(out, *pairs):
         "observed order", "error estimate of the finest [K] (Richardson; |finer - coarser| with two levels)"]
     T.write_table(f"{out}/profile_x2", header, table)
     compare_backends(out, runs, order, rows, "openfoam")
+    gap_zigzag(out, runs, order)
 
     # Snapshots (finest run).
     fig, ax = plt.subplots(len(TIMES), 2, figsize=(13, 2.4 * len(TIMES)))
