@@ -50,11 +50,16 @@ pub struct FluidParticipant {
     checkpointed: Option<u64>,
     last_written: Option<u64>,
     last_solve_seconds: f64,
+    /// Own set-up before registering, reported with the registration (0
+    /// when [`FluidSetup`] registered before it and reports it itself).
+    setup_seconds: f64,
 }
 
 /// The fluid before its solver is built: enough to register (the coupling
 /// mesh), so that the solver's set-up and the first output run while the
-/// coordinator builds the transfer ([`tfsi_protocol::serve_staged`]).
+/// coordinator builds the transfer ([`tfsi_protocol::serve_staged`]). Not
+/// what `tfsi-fluid participant` does: on two cores the two set-ups contend
+/// and the run got slower (docs/performance.md, "Coupling overhead").
 pub struct FluidSetup {
     cfg: RunConfig,
     mesh: Mesh,
@@ -125,6 +130,7 @@ impl FluidSetup {
             checkpointed: None,
             last_written: Some(0),
             last_solve_seconds: 0.0,
+            setup_seconds: 0.0,
         })
     }
 }
@@ -156,8 +162,38 @@ impl tfsi_protocol::Setup for FluidSetup {
 impl FluidParticipant {
     /// `path`: a standalone-style fluid config (`[run]`, `[mesh]`, `[fluid]`)
     /// written by the coordinator; output goes to `output_dir/fluid.pvd`.
+    /// Everything is set up before it returns ([`FluidSetup`] registers
+    /// first and sets up afterwards).
     pub fn new(path: &Path, output_dir: &Path, run: &str, name: &str) -> Result<Self, FluidError> {
-        FluidSetup::new(path, output_dir, run, name)?.build()
+        let started = std::time::Instant::now();
+        let cfg = RunConfig::from_file(path)?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let mesh = cfg.mesh.load(base)?;
+        let mut solver = FluidSolver::new(cfg.fluid.clone(), &mesh)?;
+        solver.set_time(cfg.run.start_time);
+        let coupling_mesh = solver.velocity_nodes().refine_quadratic()?;
+        tracing::info!(
+            "fluid participant `{name}`: {} cells, {} velocity/temperature nodes",
+            mesh.n_cells(),
+            solver.n_nodes()
+        );
+        let pvd: PathBuf = output_dir.join("fluid.pvd");
+        let mut writer = PvdWriter::new(&pvd)?;
+        solver.write_output(&mut writer)?;
+        let setup_seconds = started.elapsed().as_secs_f64();
+        tracing::info!("fluid set-up: {setup_seconds:.3} s (config, mesh, solver, first output)");
+        Ok(FluidParticipant {
+            solver,
+            coupling_mesh,
+            writer,
+            run: run.to_string(),
+            name: name.to_string(),
+            write_every: cfg.run.write_every,
+            checkpointed: None,
+            last_written: Some(0),
+            last_solve_seconds: 0.0,
+            setup_seconds,
+        })
     }
 
     fn advance_inner(&mut self, req: &AdvanceRequest) -> Result<Vec<FieldData>, String> {
@@ -222,6 +258,7 @@ impl FluidParticipant {
 impl Participant for FluidParticipant {
     fn registration(&self) -> Register {
         registration(&self.run, &self.name, &self.coupling_mesh)
+            .with_setup_seconds(self.setup_seconds)
     }
 
     fn advance(&mut self, req: &AdvanceRequest) -> Result<Vec<FieldData>, String> {

@@ -32,7 +32,7 @@ pub use messages::{
 };
 pub use network::{NetworkConfig, ENV_CONNECT, ENV_PARTICIPANT, ENV_RUN};
 pub use participant::{
-    serve, serve_from_env, serve_staged, Participant, ServeOptions, ServeSummary, Setup,
+    serve, serve_from_env, serve_staged, Participant, Ready, ServeOptions, ServeSummary, Setup,
 };
 
 /// Version of the wire format; both sides must agree exactly.

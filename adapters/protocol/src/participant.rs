@@ -57,8 +57,9 @@ pub trait Setup {
     fn build(self) -> Result<Self::Participant, String>;
 }
 
-/// A participant that is set up before it registers is its own set-up.
-struct Ready<P>(P);
+/// A participant set up before it registers, for [`serve_staged`] (which,
+/// unlike [`serve`], hands it back after finish).
+pub struct Ready<P>(pub P);
 
 impl<P: Participant> Setup for Ready<P> {
     type Participant = P;
