@@ -61,6 +61,12 @@ cd "$case_dir"
 if [ ! -f constant/polyMesh/faces ] && [ ! -f constant/polyMesh/faces.gz ]; then
     say "blockMesh"
     blockMesh -case "$case_dir" || die "blockMesh failed in $case_dir; its output is above in $log"
+    # Initial fields that vary in space (the asperities' overlap water starts
+    # at the rock's temperature, as the built-in fluid's [fluid.initial]).
+    if [ -f system/setExprFieldsDict ]; then
+        say "setExprFields"
+        setExprFields -case "$case_dir" || die "setExprFields failed in $case_dir; its output is above in $log"
+    fi
 fi
 
 child=""
