@@ -465,7 +465,12 @@ mod tests {
         for (k, r) in CellKind::Hex8.reference_nodes().iter().enumerate() {
             let wobble = |d: usize| {
                 let s = ((k * 3 + d) % 5) as f64 - 2.0; // -2..2
-                s * 1.5e-16 - if (k + d).is_multiple_of(2) { 1e-17 } else { 0.0 }
+                let nudge = if (k + d).is_multiple_of(2) {
+                    1e-17
+                } else {
+                    0.0
+                };
+                s * 1.5e-16 - nudge
             };
             v.push([
                 lo[0] + h * 0.5 * (r[0] + 1.0) + wobble(0),
