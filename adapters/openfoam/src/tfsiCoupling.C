@@ -375,19 +375,29 @@ void Foam::functionObjects::tfsiCoupling::startBridge()
 }
 
 
-void Foam::functionObjects::tfsiCoupling::startOutput()
+void Foam::functionObjects::tfsiCoupling::gatherFields
+(
+    List<scalar>& ux,
+    List<scalar>& uy,
+    List<scalar>& T,
+    List<scalar>& p
+) const
 {
     const volVectorField& U = mesh_.lookupObject<volVectorField>(UName_);
-    const volScalarField& T = mesh_.lookupObject<volScalarField>(TName_);
-    const volScalarField& p = mesh_.lookupObject<volScalarField>(pName_);
-    const scalarField ux(U.primitiveField().component(vector::X));
-    const scalarField uy(U.primitiveField().component(vector::Y));
-    const scalarField pressure(rho_*p.primitiveField());
+    const volScalarField& Tf = mesh_.lookupObject<volScalarField>(TName_);
+    const volScalarField& pk = mesh_.lookupObject<volScalarField>(pName_);
+    cells_.gather(scalarField(U.primitiveField().component(vector::X)), ux);
+    cells_.gather(scalarField(U.primitiveField().component(vector::Y)), uy);
+    cells_.gather(Tf.primitiveField(), T);
+    // Kinematic pressure (p/rho) to Pa.
+    cells_.gather(scalarField(rho_*pk.primitiveField()), p);
+}
+
+
+void Foam::functionObjects::tfsiCoupling::startOutput()
+{
     List<scalar> allUx, allUy, allT, allP;
-    cells_.gather(ux, allUx);
-    cells_.gather(uy, allUy);
-    cells_.gather(T.primitiveField(), allT);
-    cells_.gather(pressure, allP);
+    gatherFields(allUx, allUy, allT, allP);
 
     // The VTU series follows the case's writeInterval (timeStep control:
     // the coordinator's [run] write_every).
@@ -528,18 +538,8 @@ void Foam::functionObjects::tfsiCoupling::replyFailed(const string& problem)
 void Foam::functionObjects::tfsiCoupling::replyAdvance(double solveSeconds)
 {
     const clock::time_point t0 = clock::now();
-    const volVectorField& U = mesh_.lookupObject<volVectorField>(UName_);
-    const volScalarField& T = mesh_.lookupObject<volScalarField>(TName_);
-    const volScalarField& p = mesh_.lookupObject<volScalarField>(pName_);
-
-    const scalarField ux(U.primitiveField().component(vector::X));
-    const scalarField uy(U.primitiveField().component(vector::Y));
-    const scalarField pressure(rho_*p.primitiveField());
     List<scalar> allUx, allUy, allT, allP;
-    cells_.gather(ux, allUx);
-    cells_.gather(uy, allUy);
-    cells_.gather(T.primitiveField(), allT);
-    cells_.gather(pressure, allP);
+    gatherFields(allUx, allUy, allT, allP);
 
     if (Pstream::master())
     {

@@ -117,6 +117,16 @@ class tfsiCoupling
     //  ends (false).
     bool serve();
 
+    //- The cells' u_x, u_y, T and p (in Pa) gathered on the master, in
+    //  global cell order (empty lists on the other ranks).
+    void gatherFields
+    (
+        List<scalar>& ux,
+        List<scalar>& uy,
+        List<scalar>& T,
+        List<scalar>& p
+    ) const;
+
     //- Gather U, T, p and answer the pending advance.
     void replyAdvance(double solveSeconds);
 
