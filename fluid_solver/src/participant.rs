@@ -50,89 +50,8 @@ pub struct FluidParticipant {
     checkpointed: Option<u64>,
     last_written: Option<u64>,
     last_solve_seconds: f64,
-    /// Own set-up before registering, reported with the registration (0
-    /// when [`FluidSetup`] registered before it and reports it itself).
+    /// Own set-up before registering, reported with the registration.
     setup_seconds: f64,
-}
-
-/// The fluid before its solver is built: enough to register (the coupling
-/// mesh), so that the solver's set-up and the first output run while the
-/// coordinator builds the transfer ([`tfsi_protocol::serve_staged`]). Not
-/// what `tfsi-fluid participant` does: on two cores the two set-ups contend
-/// and the run got slower (docs/performance.md, "Coupling overhead").
-pub struct FluidSetup {
-    cfg: RunConfig,
-    mesh: Mesh,
-    /// The Quad9/Tri6 mesh the solver will put its velocity nodes on.
-    velocity_nodes: Mesh,
-    coupling_mesh: Mesh,
-    output_dir: PathBuf,
-    run: String,
-    name: String,
-    seconds: f64,
-}
-
-impl FluidSetup {
-    /// `path`: a standalone-style fluid config (`[run]`, `[mesh]`, `[fluid]`)
-    /// written by the coordinator; output goes to `output_dir/fluid.pvd`.
-    pub fn new(path: &Path, output_dir: &Path, run: &str, name: &str) -> Result<Self, FluidError> {
-        let started = std::time::Instant::now();
-        let cfg = RunConfig::from_file(path)?;
-        let base = path.parent().unwrap_or(Path::new("."));
-        let mesh = cfg.mesh.load(base)?;
-        // What `FluidSolver::new` builds its space on; `build` checks that
-        // the solver's nodes are these.
-        let velocity_nodes = mesh.to_quadratic()?;
-        let coupling_mesh = velocity_nodes.refine_quadratic()?;
-        Ok(FluidSetup {
-            cfg,
-            mesh,
-            velocity_nodes,
-            coupling_mesh,
-            output_dir: output_dir.to_path_buf(),
-            run: run.to_string(),
-            name: name.to_string(),
-            seconds: started.elapsed().as_secs_f64(),
-        })
-    }
-
-    /// Build the solver and write the initial output.
-    pub fn build(self) -> Result<FluidParticipant, FluidError> {
-        let started = std::time::Instant::now();
-        let mut solver = FluidSolver::new(self.cfg.fluid.clone(), &self.mesh)?;
-        if solver.velocity_nodes() != &self.velocity_nodes {
-            return Err(FluidError::UnsupportedMesh(
-                "the solver's velocity nodes differ from the second-order mesh the fluid registered with".into(),
-            ));
-        }
-        solver.set_time(self.cfg.run.start_time);
-        tracing::info!(
-            "fluid participant `{}`: {} cells, {} velocity/temperature nodes",
-            self.name,
-            self.mesh.n_cells(),
-            solver.n_nodes()
-        );
-        let pvd: PathBuf = self.output_dir.join("fluid.pvd");
-        let mut writer = PvdWriter::new(&pvd)?;
-        solver.write_output(&mut writer)?;
-        tracing::info!(
-            "fluid set-up: {:.3} s before registering (config, mesh), {:.3} s after (solver, first output)",
-            self.seconds,
-            started.elapsed().as_secs_f64()
-        );
-        Ok(FluidParticipant {
-            solver,
-            coupling_mesh: self.coupling_mesh,
-            writer,
-            run: self.run,
-            name: self.name,
-            write_every: self.cfg.run.write_every,
-            checkpointed: None,
-            last_written: Some(0),
-            last_solve_seconds: 0.0,
-            setup_seconds: 0.0,
-        })
-    }
 }
 
 fn registration(run: &str, name: &str, coupling_mesh: &Mesh) -> Register {
@@ -147,23 +66,12 @@ fn registration(run: &str, name: &str, coupling_mesh: &Mesh) -> Register {
     )
 }
 
-impl tfsi_protocol::Setup for FluidSetup {
-    type Participant = FluidParticipant;
-
-    fn registration(&self) -> Register {
-        registration(&self.run, &self.name, &self.coupling_mesh).with_setup_seconds(self.seconds)
-    }
-
-    fn build(self) -> Result<FluidParticipant, String> {
-        FluidSetup::build(self).map_err(|e| e.to_string())
-    }
-}
-
 impl FluidParticipant {
     /// `path`: a standalone-style fluid config (`[run]`, `[mesh]`, `[fluid]`)
     /// written by the coordinator; output goes to `output_dir/fluid.pvd`.
-    /// Everything is set up before it returns ([`FluidSetup`] registers
-    /// first and sets up afterwards).
+    /// Everything is set up before it returns: registering first and
+    /// setting up while the coordinator builds the transfer was measured
+    /// slower on two cores (docs/performance.md, "Coupling overhead").
     pub fn new(path: &Path, output_dir: &Path, run: &str, name: &str) -> Result<Self, FluidError> {
         let started = std::time::Instant::now();
         let cfg = RunConfig::from_file(path)?;
