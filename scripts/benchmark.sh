@@ -52,6 +52,15 @@ case_files() {
 
 variant_flags() { case $1 in couette|two_blocks|asperities) echo --keep-dt ;; esac; }
 
+# flow_regimes on OpenFOAM: a row of cell centres on each asperity top
+# (y = 0.3 and 0.7 mm, where the penalised cells are half covered) keeps the
+# gap 0.4 mm wide; with the tops on cell faces the water rests half a cell
+# inside the rock and the gap peak is first-order low (2.23x the inlet's at
+# NY = 20 instead of 2.5x; docs/benchmarks/flow_regimes.md). That needs NY
+# an odd multiple of 5, which variant.py's scaling of NY = 25 (13, 49) is
+# not: the levels are set here (h = 0.067, 0.04, 0.022 mm).
+foam_rows_on_tops() { case $1 in coarse) echo 15 ;; medium) echo 25 ;; fine) echo 45 ;; esac; }
+
 run_one() { # case_file run_dir resolution
     local case=$1 dir=$2 res=$3
     if [ ! -f "$case" ]; then
@@ -60,6 +69,9 @@ run_one() { # case_file run_dir resolution
     fi
     mkdir -p "$dir"
     python3 scripts/figures/variant.py "$case" "$res" "$dir.toml" $(variant_flags "$bench")
+    if [ "$bench" = flow_regimes ] && [ "$backend" = openfoam ]; then
+        sed -i "s/^NY = [0-9]*/NY = $(foam_rows_on_tops "$res")/" "$dir.toml"
+    fi
     "$bin/coordinator" check "$dir.toml" >/dev/null
     echo "benchmark.sh: running $case ($res) -> $dir" >&2
     local start end
