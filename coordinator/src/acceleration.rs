@@ -15,6 +15,13 @@
 //! Fields of different size and magnitude (m/s against K) are scaled by the
 //! norm of their first sweep result in each time step, so neither the Aitken
 //! factor nor the least-squares fit is decided by the temperature alone.
+//!
+//! Secondary data ([`Accelerator::next_with_secondary`]; the solid's
+//! displacement, which places the transfer's geometry) takes no part in the
+//! relaxation factor, the fit or the convergence test, but is combined with the
+//! same coefficients, so it belongs to the same iterate as y_{k+1}. The raw
+//! sweep result does not: where G amplifies (IQN's first iterations of a stiff
+//! step) it can lie orders of magnitude beyond the iterate.
 
 use std::collections::VecDeque;
 use std::ops::Range;
@@ -94,19 +101,28 @@ impl AccelerationConfig {
     }
 }
 
+/// One IQN column: differences of two successive iterations' scaled
+/// residuals, scaled sweep results and (unscaled) secondary sweep results.
+struct Column {
+    residual: Vec<f64>,
+    result: Vec<f64>,
+    secondary: Vec<f64>,
+}
+
 /// The state of an accelerator over a run.
 pub struct Accelerator {
     config: AccelerationConfig,
     fields: Vec<Range<usize>>,
     /// Per-field scale factors for this time step (set at the first sweep).
     scale: Vec<f64>,
-    /// Scaled residual and scaled sweep result of the previous iteration.
-    previous: Option<(Vec<f64>, Vec<f64>)>,
+    /// Scaled residual, scaled sweep result and secondary sweep result of the
+    /// previous iteration.
+    previous: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
     omega: f64,
-    /// IQN columns of this step (newest last): (delta residual, delta result).
-    columns: Vec<(Vec<f64>, Vec<f64>)>,
+    /// IQN columns of this step (newest last).
+    columns: Vec<Column>,
     /// IQN columns of past steps, newest first.
-    history: VecDeque<Vec<(Vec<f64>, Vec<f64>)>>,
+    history: VecDeque<Vec<Column>>,
     /// Columns used by the last IQN update (after filtering).
     pub last_columns_used: usize,
 }
@@ -155,22 +171,41 @@ impl Accelerator {
     /// Given the iterate `y` and the sweep result `g = G(y)`, return the next
     /// iterate.
     pub fn next(&mut self, y: &[f64], g: &[f64]) -> Vec<f64> {
+        self.next_with_secondary(y, g, &[], &[]).0
+    }
+
+    /// As [`Accelerator::next`], and the secondary data of the next iterate
+    /// from `s` (that of `y`) and `s_g` (that of `g`), by the same relaxation
+    /// or the same quasi-Newton coefficients: `s + omega (s_g - s)`, or
+    /// `s_g + sum_c alpha_c (s_g,c+1 - s_g,c)` over the kept columns. Exact
+    /// (s stays the same linear function of the iterate as of the results) for
+    /// this step's columns; reused columns of past steps enter y rescaled by
+    /// the ratio of their step's field scales to this one's, s unscaled.
+    pub fn next_with_secondary(
+        &mut self,
+        y: &[f64],
+        g: &[f64],
+        s: &[f64],
+        s_g: &[f64],
+    ) -> (Vec<f64>, Vec<f64>) {
         assert_eq!(y.len(), g.len(), "iterate and sweep result sizes differ");
+        assert_eq!(s.len(), s_g.len(), "secondary data sizes differ");
         if self.previous.is_none() {
             self.set_scale(g);
         }
         let ys = self.scaled(y);
         let gs = self.scaled(g);
         let r: Vec<f64> = gs.iter().zip(&ys).map(|(a, b)| a - b).collect();
-        let next_scaled = match self.config.clone() {
+        let s_r: Vec<f64> = s_g.iter().zip(s).map(|(a, b)| a - b).collect();
+        let (next_scaled, s_next) = match self.config.clone() {
             AccelerationConfig::Constant { relaxation } => {
                 self.omega = relaxation;
-                relax(&ys, &r, relaxation)
+                (relax(&ys, &r, relaxation), relax(s, &s_r, relaxation))
             }
             AccelerationConfig::Aitken { initial_relaxation } => {
                 self.omega = match &self.previous {
                     None => initial_relaxation,
-                    Some((r_prev, _)) => {
+                    Some((r_prev, _, _)) => {
                         let dr: Vec<f64> = r.iter().zip(r_prev).map(|(a, b)| a - b).collect();
                         let den = dot(&dr, &dr);
                         if den > 0.0 {
@@ -180,38 +215,57 @@ impl Accelerator {
                         }
                     }
                 };
-                relax(&ys, &r, self.omega)
+                (relax(&ys, &r, self.omega), relax(s, &s_r, self.omega))
             }
             AccelerationConfig::IqnIls {
                 initial_relaxation,
                 filter,
                 ..
             } => {
-                if let Some((r_prev, g_prev)) = &self.previous {
-                    let dr = r.iter().zip(r_prev).map(|(a, b)| a - b).collect();
-                    let dg = gs.iter().zip(g_prev).map(|(a, b)| a - b).collect();
-                    self.columns.push((dr, dg));
+                if let Some((r_prev, g_prev, s_prev)) = &self.previous {
+                    let diff = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x - y).collect();
+                    self.columns.push(Column {
+                        residual: diff(&r, r_prev),
+                        result: diff(&gs, g_prev),
+                        // A participant that sends no secondary data in one
+                        // step gives columns without it.
+                        secondary: if s_prev.len() == s_g.len() {
+                            diff(s_g, s_prev)
+                        } else {
+                            vec![0.0; s_g.len()]
+                        },
+                    });
                 }
-                match self.quasi_newton(&r, &gs, filter) {
+                match self.quasi_newton(&r, &gs, s_g, filter) {
                     Some(x) => {
                         self.omega = 1.0;
                         x
                     }
                     None => {
                         self.omega = initial_relaxation;
-                        relax(&ys, &r, initial_relaxation)
+                        (
+                            relax(&ys, &r, initial_relaxation),
+                            relax(s, &s_r, initial_relaxation),
+                        )
                     }
                 }
             }
         };
-        self.previous = Some((r, gs));
-        self.unscaled(&next_scaled)
+        self.previous = Some((r, gs, s_g.to_vec()));
+        (self.unscaled(&next_scaled), s_next)
     }
 
     /// y_{k+1} = G(y_k) + W alpha with alpha = argmin |V alpha + r_k|, the
-    /// columns taken newest first and filtered by modified Gram-Schmidt.
-    fn quasi_newton(&mut self, r: &[f64], g: &[f64], filter: f64) -> Option<Vec<f64>> {
-        let all: Vec<&(Vec<f64>, Vec<f64>)> = self
+    /// columns taken newest first and filtered by modified Gram-Schmidt; the
+    /// secondary data s_g + W_s alpha alongside.
+    fn quasi_newton(
+        &mut self,
+        r: &[f64],
+        g: &[f64],
+        s_g: &[f64],
+        filter: f64,
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
+        let all: Vec<&Column> = self
             .columns
             .iter()
             .rev()
@@ -225,7 +279,8 @@ impl Accelerator {
         let mut q: Vec<Vec<f64>> = Vec::new();
         let mut rmat: Vec<Vec<f64>> = Vec::new(); // rmat[j][i] = R_ij for i <= j
         let mut kept: Vec<usize> = Vec::new();
-        for (c, (v, _)) in all.iter().enumerate() {
+        for (c, column) in all.iter().enumerate() {
+            let v = &column.residual;
             let norm0 = dot(v, v).sqrt();
             if norm0 == 0.0 {
                 continue;
@@ -267,13 +322,18 @@ impl Accelerator {
             alpha[i] = s / rmat[i][i];
         }
         let mut x = g.to_vec();
+        let mut s = s_g.to_vec();
         for (a, &c) in alpha.iter().zip(&kept) {
-            let w = &all[c].1;
-            for (xi, wi) in x.iter_mut().zip(w) {
+            for (xi, wi) in x.iter_mut().zip(&all[c].result) {
                 *xi += a * wi;
             }
+            if all[c].secondary.len() == s.len() {
+                for (si, wi) in s.iter_mut().zip(&all[c].secondary) {
+                    *si += a * wi;
+                }
+            }
         }
-        Some(x)
+        Some((x, s))
     }
 
     fn set_scale(&mut self, g: &[f64]) {
@@ -460,6 +520,51 @@ mod tests {
         assert!(k <= 2 * n + 2, "{k}");
         let small = (0..n).map(|i| (y[i] - x[i]).abs()).fold(0.0, f64::max);
         assert!(small < 1e-8, "small field error {small:e}");
+    }
+
+    #[test]
+    fn secondary_data_belongs_to_the_accelerated_iterate() {
+        // The solid's displacement is a linear function of its state, s = C y
+        // (thermal expansion of the temperature). Combined with the
+        // accelerator's coefficients it stays C y_{k+1}; the raw sweep's C g
+        // is what placed the geometry before, far from it where G amplifies.
+        let (n, m) = (12, 5);
+        let (a, b) = problem(n, 1.6, 5);
+        let c = DMatrix::from_fn(m, n, |i, j| ((i * n + j) % 7) as f64 - 3.0);
+        for cfg in [
+            AccelerationConfig::Constant { relaxation: 0.3 },
+            AccelerationConfig::Aitken {
+                initial_relaxation: 0.5,
+            },
+            AccelerationConfig::IqnIls {
+                initial_relaxation: 0.5,
+                reuse_steps: 0,
+                filter: 1e-10,
+            },
+        ] {
+            let mut acc = Accelerator::new(cfg.clone(), vec![0..n / 2, n / 2..n]);
+            let mut y = DVector::from_element(n, 1.0);
+            let mut raw_off = 0.0_f64;
+            for step in 0..3 {
+                acc.start_step();
+                let mut s = (&c * &y).as_slice().to_vec();
+                for _ in 0..8 {
+                    let g = &a * &y + &b * (1.0 + step as f64);
+                    let s_g = (&c * &g).as_slice().to_vec();
+                    let (y_next, s_next) =
+                        acc.next_with_secondary(y.as_slice(), g.as_slice(), &s, &s_g);
+                    y = DVector::from_column_slice(&y_next);
+                    let want = &c * &y;
+                    let scale = want.norm().max(1.0);
+                    let err = (DVector::from_column_slice(&s_next) - &want).norm() / scale;
+                    assert!(err < 1e-9, "{cfg:?}: secondary off by {err:e}");
+                    let off = (DVector::from_column_slice(&s_g) - &want).norm() / scale;
+                    raw_off = raw_off.max(off);
+                    s = s_next;
+                }
+            }
+            assert!(raw_off > 0.5, "{cfg:?}: the raw result was {raw_off:e} off");
+        }
     }
 
     #[test]

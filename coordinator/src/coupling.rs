@@ -403,13 +403,19 @@ impl Coupling<'_> {
                         ],
                     )?;
                 }
-                // Accelerate unless the step ends here.
+                // Accelerate unless the step ends here. The displacement that
+                // places the next iteration's geometry is the accelerated
+                // iterate's (secondary data), not this sweep's raw output: in a
+                // stiff step's first iterations that can lie far beyond it
+                // (asperities on OpenFOAM: 3 cm against 0.3 mm, an inverted
+                // rock cell).
                 if !last {
-                    y = accelerator.next(&y, &g);
+                    (y, displacement) =
+                        accelerator.next_with_secondary(&y, &g, &displacement, d_new);
                 } else {
                     y = g.clone();
+                    displacement = d_new.to_vec();
                 }
-                displacement = d_new.to_vec();
                 lap("acceleration", &mut timings);
                 if let Some(rec) = self.recorder.as_deref_mut() {
                     rec.iteration(&IterationRecord {

@@ -842,8 +842,14 @@ impl<'r> TransferredInputs<'r> {
                 let g = [get(step, l, "velocity")?, get(step, l, "temperature")?].concat();
                 let d = get(step, l, "displacement")?;
                 let last = k + 1 == all.len() || all[k + 1].0 != step;
-                y = if last { g } else { accelerator.next(&y, &g) };
-                displacement = d;
+                // As the coupling loop: the geometry follows the accelerated
+                // iterate (secondary data).
+                if last {
+                    y = g;
+                    displacement = d;
+                } else {
+                    (y, displacement) = accelerator.next_with_secondary(&y, &g, &displacement, &d);
+                }
                 l += 1;
                 k += 1;
             }
