@@ -254,7 +254,8 @@ pub fn serve_staged<S: Setup>(
         // the heartbeat keeps going meanwhile.
         let started = Instant::now();
         let built = guarded("set-up", || setup.build());
-        let setup_seconds = started.elapsed().as_secs_f64();
+        let setup_done = Instant::now();
+        let setup_seconds = (setup_done - started).as_secs_f64();
         let built = match built {
             Ok(p) => {
                 tracing::info!(
@@ -271,14 +272,13 @@ pub fn serve_staged<S: Setup>(
         if let Ok(mut t) = coordinator_seen.lock() {
             *t = Instant::now();
         }
-        let setup_done = Instant::now();
         handle_requests(
             name,
             options,
             &rx,
             &coordinator_seen,
             built,
-            (setup_seconds, setup_done),
+            (started, setup_done),
         )
     });
 
@@ -408,19 +408,20 @@ fn request_bytes(query: &Query) -> Vec<u8> {
 
 /// Answer requests until finish. `participant` is the built participant or
 /// why its set-up failed (then every request is answered with that);
-/// `setup` = (seconds of the deferred set-up, when it ended).
+/// `setup` = (when the deferred set-up began, when it ended).
 fn handle_requests<P: Participant>(
     name: &str,
     options: &ServeOptions,
     rx: &mpsc::Receiver<Arrived>,
     coordinator_seen: &Mutex<Instant>,
     mut participant: Result<&mut P, String>,
-    setup: (f64, Instant),
+    setup: (Instant, Instant),
 ) -> Result<ServeSummary, ProtocolError> {
+    let (setup_began, setup_ended) = setup;
     let mut summary = ServeSummary::default();
     let mut last_commit: Option<u64> = None;
     // Reported once, with the first advance.
-    let mut setup_seconds = Some(setup.0);
+    let mut setup_seconds = Some((setup_ended - setup_began).as_secs_f64());
     let failed_setup = |message: &String| format!("set-up failed: {message}");
     loop {
         let Arrived { incoming, at } = match rx.recv_timeout(Duration::from_millis(100)) {
@@ -448,7 +449,12 @@ fn handle_requests<P: Participant>(
         };
         match incoming {
             Incoming::Advance(query) => {
-                let waited_seconds = setup.1.saturating_duration_since(at).as_secs_f64();
+                // The part of the set-up this request waited for: one that
+                // arrived while registration was still being acknowledged
+                // waited for all of it, not longer.
+                let waited_seconds = setup_ended
+                    .saturating_duration_since(at.max(setup_began))
+                    .as_secs_f64();
                 let t0 = Instant::now();
                 let request = decode::<AdvanceRequest>(&request_bytes(&query));
                 let decode_seconds = t0.elapsed().as_secs_f64();

@@ -4,6 +4,7 @@
 mod common;
 
 use std::net::TcpListener;
+use std::sync::mpsc;
 use std::thread;
 use std::time::{Duration, Instant};
 
@@ -308,11 +309,13 @@ fn two_participants_are_served_concurrently_in_one_run() {
     fluid.join().unwrap().unwrap();
 }
 
-/// An [`Echo`] that registers first and is "built" afterwards, taking
-/// `build_seconds` (or failing with `fail`).
+/// An [`Echo`] that registers first and is "built" afterwards: the build
+/// ends when the test says so through `release` (or at once when the test
+/// keeps no sender), then fails with `fail` if given. The gate, not a sleep,
+/// orders the events, so the test holds on a loaded machine.
 struct SlowSetup {
     registration: Register,
-    build_seconds: f64,
+    release: mpsc::Receiver<()>,
     fail: Option<String>,
 }
 
@@ -322,7 +325,8 @@ impl Setup for SlowSetup {
         self.registration.clone()
     }
     fn build(self) -> Result<Echo, String> {
-        thread::sleep(Duration::from_secs_f64(self.build_seconds));
+        // A dropped sender ends the wait too.
+        let _ = self.release.recv();
         if let Some(message) = self.fail {
             return Err(message);
         }
@@ -337,7 +341,7 @@ impl Setup for SlowSetup {
 fn spawn_staged(
     options: ServeOptions,
     run: &str,
-    build_seconds: f64,
+    release: mpsc::Receiver<()>,
     fail: Option<&str>,
 ) -> thread::JoinHandle<Result<(ServeSummary, Option<Echo>), ProtocolError>> {
     let run = run.to_string();
@@ -345,7 +349,7 @@ fn spawn_staged(
     thread::spawn(move || {
         let setup = SlowSetup {
             registration: registration(&run, "fluid"),
-            build_seconds,
+            release,
             fail,
         };
         serve_staged(&options, &run, "fluid", setup)
@@ -356,13 +360,11 @@ fn spawn_staged(
 fn a_staged_participant_registers_before_its_set_up_and_reports_it_with_the_first_advance() {
     let run = run_id("staged");
     let c = coordinator(&run);
-    let started = Instant::now();
-    let fluid = spawn_staged(serve_options(&c), &run, 1.0, None);
+    let (release, gate) = mpsc::channel();
+    let fluid = spawn_staged(serve_options(&c), &run, gate, None);
+    // Registered while its set-up cannot have ended: the gate is still shut.
     c.wait_for_registrations(&["fluid"], Duration::from_secs(10))
         .unwrap();
-    // Registered while its 1 s set-up was still running.
-    let registered = started.elapsed().as_secs_f64();
-    assert!(registered < 0.9, "registered after {registered} s");
     let h = c.participant("fluid").unwrap();
     let t = Duration::from_secs(10);
     let req = |x: f64| AdvanceRequest {
@@ -372,21 +374,27 @@ fn a_staged_participant_registers_before_its_set_up_and_reports_it_with_the_firs
         dt: 1.0,
         inputs: vec![FieldData::new("x", 1, vec![x])],
     };
-    let first = h.advance(&req(1.5), t).unwrap();
-    let answered = started.elapsed().as_secs_f64();
+    // The first request is sent while the set-up is held, and is answered
+    // only once the set-up is released.
+    let sent = Instant::now();
+    let first = {
+        let h = h.clone();
+        thread::spawn(move || h.advance(&req(1.5), t))
+    };
+    thread::sleep(Duration::from_millis(300));
+    assert!(!first.is_finished(), "answered before the set-up ended");
+    release.send(()).unwrap();
+    let first = first.join().unwrap().unwrap();
+    let answered = sent.elapsed().as_secs_f64();
     assert_eq!(first.outputs[1].values, [4.0]);
-    // It waited for the set-up, and says so: the set-up took >= 1 s, of
-    // which the request waited the part after it was sent.
+    // It waited for the set-up, and says so: the wait is part of the set-up
+    // and of the time between sending and the answer.
     let timings = &first.timings;
-    assert!(timings.setup_seconds >= 1.0, "{timings:?}");
     assert!(
-        timings.waited_seconds > 0.0 && timings.waited_seconds <= timings.setup_seconds,
-        "{timings:?}"
-    );
-    assert!(
-        timings.waited_seconds >= 1.0 - registered - 0.05
-            && timings.waited_seconds <= answered - registered + 0.05,
-        "{timings:?}, registered after {registered} s, answered after {answered} s"
+        timings.waited_seconds > 0.0
+            && timings.waited_seconds <= timings.setup_seconds
+            && timings.waited_seconds <= answered,
+        "{timings:?}, answered {answered} s after sending"
     );
     // Only once.
     let second = h.advance(&req(2.0), t).unwrap();
@@ -405,10 +413,11 @@ fn a_staged_participant_registers_before_its_set_up_and_reports_it_with_the_firs
 fn a_failed_deferred_set_up_is_the_answer_to_the_next_request() {
     let run = run_id("stagedfail");
     let c = coordinator(&run);
+    // No sender kept: the set-up ends at once, in failure.
     let fluid = spawn_staged(
         serve_options(&c),
         &run,
-        0.2,
+        mpsc::channel::<()>().1,
         Some("assembly: cell 7 is inverted"),
     );
     c.wait_for_registrations(&["fluid"], Duration::from_secs(10))
