@@ -331,85 +331,61 @@ impl FluidSolver {
             fixed_dofs.push(2 * n);
             velocity_fixed.push(Fixed::Zero);
         }
-        let momentum = ReducedSystem::new(2 * n + np, &momentum_columns(&space), &fixed_dofs)
-            .map_err(|e| FluidError::Solve {
-                step: 0,
-                time: 0.0,
-                field: "momentum",
-                reason: e,
-            })?;
-        let mut temp_dofs = Vec::new();
-        let mut temperature_fixed = Vec::new();
-        for (d, f) in temp.iter().enumerate() {
-            if let Some(f) = f {
-                temp_dofs.push(d);
-                temperature_fixed.push(*f);
-            }
-        }
-        let energy = ReducedSystem::new(n, &scalar_columns(&space), &temp_dofs).map_err(|e| {
-            FluidError::Solve {
-                step: 0,
-                time: 0.0,
-                field: "energy",
-                reason: e,
-            }
-        })?;
-
-        // Constant matrices on the node pattern.
-        let nnz = space.pattern.nnz();
-        let mut mass = vec![0.0; nnz];
-        let mut stiffness = vec![0.0; nnz];
-        let mut div = [vec![0.0; nnz], vec![0.0; nnz]];
-        let locals: Vec<ConstantLocals> = space
-            .geometry
-            .par_iter()
-            .enumerate()
-            .map(|(ci, g)| {
-                let r = space.reference(ci);
-                let (nn, np) = (r.n_nodes, r.n_pressure);
-                let mut m = [0.0; NN * NN];
-                let mut k = [0.0; NN * NN];
-                let mut d = [[0.0; NP * NN]; 2];
-                for q in 0..r.n_points {
-                    let w = g.jxw[q];
-                    for a in 0..nn {
-                        for b in 0..nn {
-                            m[a * NN + b] += w * r.shape[q][a] * r.shape[q][b];
-                            k[a * NN + b] += w
-                                * (g.grad[q][a][0] * g.grad[q][b][0]
-                                    + g.grad[q][a][1] * g.grad[q][b][1]);
-                        }
-                    }
-                    for a in 0..np {
-                        for b in 0..nn {
-                            for c in 0..2 {
-                                d[c][a * NN + b] -= w * r.pshape[q][a] * g.grad[q][b][c];
+        // The two symbolic LU analyses (their fill-reducing orderings are
+        // most of the set-up) and the constant matrices do not depend on
+        // each other: run them side by side. Nothing else runs on the cores
+        // while the fluid sets up, before it registers.
+        let analysis_started = Instant::now();
+        let (momentum, (energy, constant)) = rayon::join(
+            || {
+                let started = Instant::now();
+                let system = ReducedSystem::new(2 * n + np, &momentum_columns(&space), &fixed_dofs);
+                (system, started.elapsed().as_secs_f64())
+            },
+            || {
+                rayon::join(
+                    || {
+                        let started = Instant::now();
+                        let mut temp_dofs = Vec::new();
+                        let mut temperature_fixed = Vec::new();
+                        for (d, f) in temp.iter().enumerate() {
+                            if let Some(f) = f {
+                                temp_dofs.push(d);
+                                temperature_fixed.push(*f);
                             }
                         }
-                    }
-                }
-                (m, k, d)
-            })
-            .collect();
-        for (ci, (pos, (m, k, d))) in space.cell_positions.iter().zip(&locals).enumerate() {
-            let r = space.reference(ci);
-            for a in 0..r.n_nodes {
-                for b in 0..r.n_nodes {
-                    let e = a * NN + b;
-                    mass[pos[e]] += m[e];
-                    stiffness[pos[e]] += k[e];
-                }
-            }
-            // Pressure rows are the vertex nodes, the first local nodes.
-            for a in 0..r.n_pressure {
-                for b in 0..r.n_nodes {
-                    let e = a * NN + b;
-                    for c in 0..2 {
-                        div[c][pos[e]] += d[c][e];
-                    }
-                }
-            }
-        }
+                        let system = ReducedSystem::new(n, &scalar_columns(&space), &temp_dofs);
+                        (system, temperature_fixed, started.elapsed().as_secs_f64())
+                    },
+                    || {
+                        let started = Instant::now();
+                        let matrices = constant_matrices(&space);
+                        (matrices, started.elapsed().as_secs_f64())
+                    },
+                )
+            },
+        );
+        let (momentum, momentum_seconds) = momentum;
+        let (energy, temperature_fixed, energy_seconds) = energy;
+        let ((mass, stiffness, div), constant_seconds) = constant;
+        let momentum = momentum.map_err(|e| FluidError::Solve {
+            step: 0,
+            time: 0.0,
+            field: "momentum",
+            reason: e,
+        })?;
+        let energy = energy.map_err(|e| FluidError::Solve {
+            step: 0,
+            time: 0.0,
+            field: "energy",
+            reason: e,
+        })?;
+        tracing::debug!(
+            "fluid set-up: symbolic LU of momentum {momentum_seconds:.3} s and energy \
+             {energy_seconds:.3} s, constant matrices {constant_seconds:.3} s, side by side in \
+             {:.3} s",
+            analysis_started.elapsed().as_secs_f64()
+        );
         let domain_area = space.node_integral.iter().sum();
 
         let initial_time = 0.0;
@@ -1352,4 +1328,64 @@ fn pattern_mul(s: &Space, values: &[f64], x: &[f64]) -> Vec<f64> {
 
 fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// Mass, stiffness and the two divergence blocks on the node pattern: the
+/// matrices that do not change in time.
+fn constant_matrices(space: &Space) -> (Vec<f64>, Vec<f64>, [Vec<f64>; 2]) {
+    let nnz = space.pattern.nnz();
+    let mut mass = vec![0.0; nnz];
+    let mut stiffness = vec![0.0; nnz];
+    let mut div = [vec![0.0; nnz], vec![0.0; nnz]];
+    let locals: Vec<ConstantLocals> = space
+        .geometry
+        .par_iter()
+        .enumerate()
+        .map(|(ci, g)| {
+            let r = space.reference(ci);
+            let (nn, np) = (r.n_nodes, r.n_pressure);
+            let mut m = [0.0; NN * NN];
+            let mut k = [0.0; NN * NN];
+            let mut d = [[0.0; NP * NN]; 2];
+            for q in 0..r.n_points {
+                let w = g.jxw[q];
+                for a in 0..nn {
+                    for b in 0..nn {
+                        m[a * NN + b] += w * r.shape[q][a] * r.shape[q][b];
+                        k[a * NN + b] += w
+                            * (g.grad[q][a][0] * g.grad[q][b][0]
+                                + g.grad[q][a][1] * g.grad[q][b][1]);
+                    }
+                }
+                for a in 0..np {
+                    for b in 0..nn {
+                        for c in 0..2 {
+                            d[c][a * NN + b] -= w * r.pshape[q][a] * g.grad[q][b][c];
+                        }
+                    }
+                }
+            }
+            (m, k, d)
+        })
+        .collect();
+    for (ci, (pos, (m, k, d))) in space.cell_positions.iter().zip(&locals).enumerate() {
+        let r = space.reference(ci);
+        for a in 0..r.n_nodes {
+            for b in 0..r.n_nodes {
+                let e = a * NN + b;
+                mass[pos[e]] += m[e];
+                stiffness[pos[e]] += k[e];
+            }
+        }
+        // Pressure rows are the vertex nodes, the first local nodes.
+        for a in 0..r.n_pressure {
+            for b in 0..r.n_nodes {
+                let e = a * NN + b;
+                for c in 0..2 {
+                    div[c][pos[e]] += d[c][e];
+                }
+            }
+        }
+    }
+    (mass, stiffness, div)
 }
