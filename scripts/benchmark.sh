@@ -135,10 +135,13 @@ case $bench in
             set -- $(compare_backends "$res" fast/fluid.pvd)
             [ $# = 0 ] || python3 scripts/figures/flow_regimes.py --compare "$@"
         done
-        # The resolution study of this backend, over the levels that exist.
+        # The resolution study of this backend, over the levels that exist
+        # (a level with some of the regimes run counts; the others are left out).
         sets=()
         for res in coarse medium fine; do
-            [ -f "$runs/${backend}_$res/fast/fluid.pvd" ] && sets+=("$runs/${backend}_$res")
+            for regime in slow moderate fast; do
+                [ -f "$runs/${backend}_$res/$regime/fluid.pvd" ] && { sets+=("$runs/${backend}_$res"); break; }
+            done
         done
         if [ ${#sets[@]} -ge 2 ]; then
             out=docs/figures/$bench/${backend}_resolutions
