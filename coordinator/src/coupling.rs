@@ -407,7 +407,7 @@ impl Coupling<'_> {
                 // places the next iteration's geometry is the accelerated
                 // iterate's (secondary data), not this sweep's raw output: in a
                 // stiff step's first iterations that can lie far beyond it
-                // (asperities on OpenFOAM: 3 cm against 0.3 mm, an inverted
+                // (asperities on OpenFOAM: 3 cm against 0.4 mm, an inverted
                 // rock cell).
                 if !last {
                     (y, displacement) =
