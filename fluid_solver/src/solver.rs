@@ -11,6 +11,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use tfsi_mesh::io::{Field, PvdWriter};
 use tfsi_mesh::{Expr, Mesh};
+use tfsi_protocol::FLUID_OUTPUT_FIELDS;
 
 use crate::config::{FluidConfig, Scheme, ThermalCondition, VelocityCondition};
 use crate::space::{Space, NN, NP};
@@ -757,14 +758,13 @@ impl FluidSolver {
         let chi = self.solid_fraction();
         let f = self.penalty_force_density();
         let q = self.penalty_heat_density();
-        let fields = [
-            Field::point("velocity", 2, &self.out_velocity),
-            Field::point("pressure", 1, &p),
-            Field::point("temperature", 1, &self.out_temperature),
-            Field::point("solid_fraction", 1, &chi),
-            Field::point("penalty_force_density", 2, &f),
-            Field::point("penalty_heat_density", 1, &q),
-        ];
+        // In the order of FLUID_OUTPUT_FIELDS.
+        let values: [&[f64]; 6] = [&self.out_velocity, &p, &self.out_temperature, &chi, &f, &q];
+        let fields: Vec<Field> = FLUID_OUTPUT_FIELDS
+            .iter()
+            .zip(values)
+            .map(|(&(name, components), v)| Field::point(name, components, v))
+            .collect();
         Ok(writer.write_step(self.state.time, &self.space.mesh, &fields)?)
     }
 

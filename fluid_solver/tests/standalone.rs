@@ -83,14 +83,7 @@ fn standalone_run_writes_every_step_with_all_fields() {
     assert!((s.final_time - 0.5).abs() < 1e-12);
     assert_eq!(pvd_entries(&dir), 6, "initial state plus five steps");
     let vtu = std::fs::read_to_string(dir.join("out/fluid/fluid_000005.vtu")).unwrap();
-    for name in [
-        "velocity",
-        "pressure",
-        "temperature",
-        "solid_fraction",
-        "penalty_force_density",
-        "penalty_heat_density",
-    ] {
+    for (name, _) in tfsi_protocol::FLUID_OUTPUT_FIELDS {
         assert!(
             vtu.contains(&format!("Name=\"{name}\"")),
             "missing field {name}"

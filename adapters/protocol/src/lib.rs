@@ -39,6 +39,18 @@ pub use participant::{
 /// 2: set-up and output seconds in `Register`, `Timings` and `Ack`.
 pub const PROTOCOL_VERSION: u32 = 2;
 
+/// The arrays (name, components) every fluid backend writes to its
+/// `fluid.pvd`, as point data (the OpenFOAM bridge also as cell data): the
+/// figure scripts and the end-to-end tests read them by these names.
+pub const FLUID_OUTPUT_FIELDS: [(&str, usize); 6] = [
+    ("velocity", 2),
+    ("pressure", 1),
+    ("temperature", 1),
+    ("solid_fraction", 1),
+    ("penalty_force_density", 2),
+    ("penalty_heat_density", 1),
+];
+
 /// The zenoh crate this protocol is built on, for backends that need raw
 /// access (the OpenFOAM bridge, tests).
 pub use zenoh;

@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 
 use tfsi_mesh::io::{Field, PvdWriter};
 use tfsi_mesh::Mesh;
+use tfsi_protocol::FLUID_OUTPUT_FIELDS;
 
 use crate::bridge::DIM;
 use crate::cells::FoamCells;
@@ -377,11 +378,14 @@ impl FluidOutput {
                 .flat_map(|&c| v[c * DIM..(c + 1) * DIM].iter().copied())
                 .collect()
         };
+        // The built-in fluid's arrays, by the names both backends share.
+        let [velocity, pressure, temperature, fraction, force_density, heat_density] =
+            FLUID_OUTPUT_FIELDS.map(|(name, _)| name);
         let mut cell_fields: Vec<(&str, usize, Vec<f64>)> = vec![
-            ("velocity", DIM, vector(&state.velocity)),
-            ("pressure", 1, scalar(&state.pressure)),
-            ("temperature", 1, scalar(&state.temperature)),
-            ("solid_fraction", 1, scalar(&state.fraction)),
+            (velocity, DIM, vector(&state.velocity)),
+            (pressure, 1, scalar(&state.pressure)),
+            (temperature, 1, scalar(&state.temperature)),
+            (fraction, 1, scalar(&state.fraction)),
         ];
         let s = self.settings;
         if s.penalty_relaxation_time > 0.0 {
@@ -403,9 +407,9 @@ impl FluidOutput {
                         / eps;
                 }
             }
-            cell_fields.push(("penalty_force_density", DIM, force));
+            cell_fields.push((force_density, DIM, force));
             if s.specific_heat > 0.0 {
-                cell_fields.push(("penalty_heat_density", 1, heat));
+                cell_fields.push((heat_density, 1, heat));
             }
         }
         let point_values: Vec<Vec<f64>> = cell_fields
