@@ -90,7 +90,6 @@ fn an_unknown_config_key_is_named() {
     assert!(err.contains("conductivty"), "{err}");
 }
 
-/// Wait until the run directory's steps.csv has `rows` data rows.
 /// Start `coordinator up` on a transient two-block case with many small
 /// steps (far more than a test waits for), stderr piped; returns the child
 /// and its run directory.
@@ -99,20 +98,10 @@ fn start_long_two_blocks(name: &str) -> (std::process::Child, std::path::PathBuf
         .replace("end_time = 1.0\ndt = 1.0", "end_time = 1000.0\ndt = 0.5")
         .replace("scheme = \"steady\"", "scheme = \"euler\"")
         .replace("analysis = \"steady\"", "analysis = \"quasi_static\"");
-    let out = scratch(name);
-    let case_file = out.join("tfsi.toml");
-    std::fs::write(&case_file, text).unwrap();
-    let run = out.join("run");
-    let child = Command::new(bin_dir().join("coordinator"))
-        .args(["up", "--quiet", "--output"])
-        .arg(&run)
-        .arg(&case_file)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    (child, run)
+    spawn_up(name, &text)
 }
 
+/// Wait until the run directory's steps.csv has `rows` data rows.
 fn wait_for_steps(run: &std::path::Path, rows: usize) {
     let csv = run.join("steps.csv");
     let started = Instant::now();

@@ -144,14 +144,7 @@ fn vtu_section_array(vtu: &Path, section: &str, name: &str) -> Vec<f64> {
 fn last_fluid_vtu(run: &Path) -> (f64, std::path::PathBuf) {
     let entries = pvd_entries(&run.join("fluid.pvd"));
     let (t, vtu) = entries.last().expect("a fluid.pvd entry").clone();
-    for name in [
-        "velocity",
-        "pressure",
-        "temperature",
-        "solid_fraction",
-        "penalty_force_density",
-        "penalty_heat_density",
-    ] {
+    for (name, _) in tfsi_protocol::FLUID_OUTPUT_FIELDS {
         vtu_section_array(&vtu, "PointData", name);
         vtu_section_array(&vtu, "CellData", name);
     }
@@ -856,17 +849,7 @@ fn killing_openfoam_mid_run_ends_up_naming_the_fluid() {
         "end_time = 1e9",
         "end_time = 1000.0",
     );
-    let dir = scratch("foam-killed");
-    let case_file = dir.join("tfsi.toml");
-    std::fs::write(&case_file, text).unwrap();
-    let run = dir.join("run");
-    let mut child = Command::new(bin_dir().join("coordinator"))
-        .args(["up", "--quiet", "--output"])
-        .arg(&run)
-        .arg(&case_file)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let (mut child, run) = spawn_up("foam-killed", &text);
     // Wait for a few accepted steps.
     let deadline = Instant::now() + Duration::from_secs(120);
     loop {

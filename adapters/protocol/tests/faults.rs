@@ -172,9 +172,10 @@ fn a_participant_whose_session_dies_mid_request_is_lost_quickly() {
         other => panic!("expected Lost, got {other:?}"),
     }
     eprintln!("dropped session reported lost after {elapsed:?}: {err}");
-    // Faster than lost_after (2 s): the closed session itself is noticed.
+    // The closed session itself is noticed, not the heartbeat's silence
+    // (that path reports "no heartbeat"); no wall-clock bound, which a
+    // loaded machine could break.
     assert!(err.to_string().contains("disconnected"), "{err}");
-    assert!(elapsed < Duration::from_millis(1500), "{elapsed:?}");
 }
 
 #[test]

@@ -38,19 +38,38 @@ pub fn scratch(name: &str) -> PathBuf {
     d
 }
 
-/// Write `text` as a case file in a scratch directory and run
-/// `coordinator up` on it; returns the output and the run directory.
-pub fn up(name: &str, text: &str) -> (Output, PathBuf) {
+/// `coordinator up --quiet --output DIR/run DIR/tfsi.toml`, with `text`
+/// written as DIR/tfsi.toml in a fresh scratch DIR; and DIR/run.
+fn up_command(name: &str, text: &str) -> (Command, PathBuf) {
     let out = scratch(name);
     let case = out.join("tfsi.toml");
     std::fs::write(&case, text).unwrap();
-    let output = Command::new(bin_dir().join("coordinator"))
+    let run = out.join("run");
+    let mut command = Command::new(bin_dir().join("coordinator"));
+    command
         .args(["up", "--quiet", "--output"])
-        .arg(out.join("run"))
-        .arg(&case)
-        .output()
+        .arg(&run)
+        .arg(&case);
+    (command, run)
+}
+
+/// Run `coordinator up` on `text` to its end; returns the output and the
+/// run directory.
+pub fn up(name: &str, text: &str) -> (Output, PathBuf) {
+    let (mut command, run) = up_command(name, text);
+    (command.output().unwrap(), run)
+}
+
+/// Start `coordinator up` on `text` and leave it running (stderr piped), for
+/// tests that act on a run in progress; returns the child and the run
+/// directory.
+pub fn spawn_up(name: &str, text: &str) -> (std::process::Child, PathBuf) {
+    let (mut command, run) = up_command(name, text);
+    let child = command
+        .stderr(std::process::Stdio::piped())
+        .spawn()
         .unwrap();
-    (output, out.join("run"))
+    (child, run)
 }
 
 pub fn stderr(o: &Output) -> String {
