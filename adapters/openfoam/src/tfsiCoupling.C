@@ -377,8 +377,7 @@ void Foam::functionObjects::tfsiCoupling::startBridge()
 
 void Foam::functionObjects::tfsiCoupling::gatherFields
 (
-    List<scalar>& ux,
-    List<scalar>& uy,
+    std::vector<double>& velocity,
     List<scalar>& T,
     List<scalar>& p
 ) const
@@ -386,18 +385,26 @@ void Foam::functionObjects::tfsiCoupling::gatherFields
     const volVectorField& U = mesh_.lookupObject<volVectorField>(UName_);
     const volScalarField& Tf = mesh_.lookupObject<volScalarField>(TName_);
     const volScalarField& pk = mesh_.lookupObject<volScalarField>(pName_);
+    List<scalar> ux, uy;
     cells_.gather(scalarField(U.primitiveField().component(vector::X)), ux);
     cells_.gather(scalarField(U.primitiveField().component(vector::Y)), uy);
     cells_.gather(Tf.primitiveField(), T);
     // Kinematic pressure (p/rho) to Pa.
     cells_.gather(scalarField(rho_*pk.primitiveField()), p);
+    velocity.assign(2*ux.size(), 0.0);
+    forAll(ux, i)
+    {
+        velocity[2*i] = ux[i];
+        velocity[2*i + 1] = uy[i];
+    }
 }
 
 
 void Foam::functionObjects::tfsiCoupling::startOutput()
 {
-    List<scalar> allUx, allUy, allT, allP;
-    gatherFields(allUx, allUy, allT, allP);
+    std::vector<double> velocity;
+    List<scalar> allT, allP;
+    gatherFields(velocity, allT, allP);
 
     // The VTU series follows the case's writeInterval (timeStep control:
     // the coordinator's [run] write_every).
@@ -409,12 +416,6 @@ void Foam::functionObjects::tfsiCoupling::startOutput()
     if (Pstream::master())
     {
         const label n = cells_.size();
-        std::vector<double> velocity(2*n);
-        for (label i = 0; i < n; ++i)
-        {
-            velocity[2*i] = allUx[i];
-            velocity[2*i + 1] = allUy[i];
-        }
         char message[messageSize];
         const int started = tfsi_bridge_start_output
         (
@@ -538,18 +539,13 @@ void Foam::functionObjects::tfsiCoupling::replyFailed(const string& problem)
 void Foam::functionObjects::tfsiCoupling::replyAdvance(double solveSeconds)
 {
     const clock::time_point t0 = clock::now();
-    List<scalar> allUx, allUy, allT, allP;
-    gatherFields(allUx, allUy, allT, allP);
+    std::vector<double> velocity;
+    List<scalar> allT, allP;
+    gatherFields(velocity, allT, allP);
 
     if (Pstream::master())
     {
         const label n = cells_.size();
-        std::vector<double> velocity(2*n);
-        for (label i = 0; i < n; ++i)
-        {
-            velocity[2*i] = allUx[i];
-            velocity[2*i + 1] = allUy[i];
-        }
         char message[messageSize];
         if
         (

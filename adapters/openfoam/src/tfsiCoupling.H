@@ -36,6 +36,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <vector>
 
 namespace Foam
 {
@@ -117,12 +118,12 @@ class tfsiCoupling
     //  ends (false).
     bool serve();
 
-    //- The cells' u_x, u_y, T and p (in Pa) gathered on the master, in
-    //  global cell order (empty lists on the other ranks).
+    //- The cells' velocity (u_x, u_y interleaved per cell, as the protocol
+    //  sends it), T and p (in Pa) gathered on the master, in global cell
+    //  order (empty on the other ranks).
     void gatherFields
     (
-        List<scalar>& ux,
-        List<scalar>& uy,
+        std::vector<double>& velocity,
         List<scalar>& T,
         List<scalar>& p
     ) const;
