@@ -426,16 +426,11 @@ mod tests {
         (DMatrix::identity(n, n) - a).lu().solve(b).unwrap()
     }
 
-    #[test]
-    fn all_methods_reach_the_same_fixed_point_and_acceleration_pays() {
-        let n = 20;
-        let (a, b) = problem(n, 0.9, 1);
-        let x = exact(&a, &b);
-        let y0 = vec![0.0; n];
-        let fields = vec![0..n];
-        let mut counts = Vec::new();
-        for cfg in [
-            AccelerationConfig::Constant { relaxation: 0.5 },
+    /// Constant relaxation by `relaxation`, Aitken and IQN-ILS (no reuse)
+    /// from 0.5.
+    fn methods(relaxation: f64) -> [AccelerationConfig; 3] {
+        [
+            AccelerationConfig::Constant { relaxation },
             AccelerationConfig::Aitken {
                 initial_relaxation: 0.5,
             },
@@ -444,7 +439,18 @@ mod tests {
                 reuse_steps: 0,
                 filter: 1e-10,
             },
-        ] {
+        ]
+    }
+
+    #[test]
+    fn all_methods_reach_the_same_fixed_point_and_acceleration_pays() {
+        let n = 20;
+        let (a, b) = problem(n, 0.9, 1);
+        let x = exact(&a, &b);
+        let y0 = vec![0.0; n];
+        let fields = vec![0..n];
+        let mut counts = Vec::new();
+        for cfg in methods(0.5) {
             let mut acc = Accelerator::new(cfg.clone(), fields.clone());
             let (k, y) = solve(&mut acc, &a, &b, &y0);
             let err = (DVector::from_column_slice(&y) - &x).norm() / x.norm();
@@ -531,17 +537,7 @@ mod tests {
         let (n, m) = (12, 5);
         let (a, b) = problem(n, 1.6, 5);
         let c = DMatrix::from_fn(m, n, |i, j| ((i * n + j) % 7) as f64 - 3.0);
-        for cfg in [
-            AccelerationConfig::Constant { relaxation: 0.3 },
-            AccelerationConfig::Aitken {
-                initial_relaxation: 0.5,
-            },
-            AccelerationConfig::IqnIls {
-                initial_relaxation: 0.5,
-                reuse_steps: 0,
-                filter: 1e-10,
-            },
-        ] {
+        for cfg in methods(0.3) {
             let mut acc = Accelerator::new(cfg.clone(), vec![0..n / 2, n / 2..n]);
             let mut y = DVector::from_element(n, 1.0);
             let mut raw_off = 0.0_f64;

@@ -317,16 +317,7 @@ impl FluidSolver {
         let velocity_prescribed: Vec<bool> = vel.iter().map(Option::is_some).collect();
         let temperature_prescribed: Vec<bool> = temp.iter().map(Option::is_some).collect();
 
-        // Prescribed unknowns and their value sources, in global order (the
-        // order ReducedSystem lists them).
-        let mut fixed_dofs = Vec::new();
-        let mut velocity_fixed = Vec::new();
-        for (d, f) in vel.iter().enumerate() {
-            if let Some(f) = f {
-                fixed_dofs.push(d);
-                velocity_fixed.push(*f);
-            }
-        }
+        let (mut fixed_dofs, mut velocity_fixed) = prescribed(&vel);
         if pin_pressure {
             // Only velocity is prescribed: pressure is fixed up to a constant.
             fixed_dofs.push(2 * n);
@@ -347,14 +338,7 @@ impl FluidSolver {
                 rayon::join(
                     || {
                         let started = Instant::now();
-                        let mut temp_dofs = Vec::new();
-                        let mut temperature_fixed = Vec::new();
-                        for (d, f) in temp.iter().enumerate() {
-                            if let Some(f) = f {
-                                temp_dofs.push(d);
-                                temperature_fixed.push(*f);
-                            }
-                        }
+                        let (temp_dofs, temperature_fixed) = prescribed(&temp);
                         let system = ReducedSystem::new(n, &scalar_columns(&space), &temp_dofs);
                         (system, temperature_fixed, started.elapsed().as_secs_f64())
                     },
@@ -1328,6 +1312,16 @@ fn pattern_mul(s: &Space, values: &[f64], x: &[f64]) -> Vec<f64> {
 
 fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// The prescribed unknowns in global order (the order ReducedSystem lists
+/// them) and where each one's value comes from.
+fn prescribed(slots: &[Option<Fixed>]) -> (Vec<usize>, Vec<Fixed>) {
+    slots
+        .iter()
+        .enumerate()
+        .filter_map(|(d, f)| f.map(|f| (d, f)))
+        .unzip()
 }
 
 /// Mass, stiffness and the two divergence blocks on the node pattern: the
