@@ -8,5 +8,6 @@ source scripts/setup.sh
 setup_rust
 check_disk 4
 cargo build --release --workspace --bins
-./target/release/coordinator up cases/two_blocks/tfsi.toml
-./target/release/coordinator replay runs/two_blocks/run.mcap
+bin="${CARGO_TARGET_DIR:-target}/release"   # where cargo put them
+"$bin/coordinator" up cases/two_blocks/tfsi.toml
+"$bin/coordinator" replay runs/two_blocks/run.mcap
