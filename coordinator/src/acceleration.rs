@@ -125,6 +125,8 @@ pub struct Accelerator {
     history: VecDeque<Vec<Column>>,
     /// Columns used by the last IQN update (after filtering).
     pub last_columns_used: usize,
+    /// Length of the secondary data, fixed by the first call.
+    secondary_len: Option<usize>,
 }
 
 impl Accelerator {
@@ -146,6 +148,7 @@ impl Accelerator {
             columns: Vec::new(),
             history: VecDeque::new(),
             last_columns_used: 0,
+            secondary_len: None,
         }
     }
 
@@ -190,6 +193,12 @@ impl Accelerator {
     ) -> (Vec<f64>, Vec<f64>) {
         assert_eq!(y.len(), g.len(), "iterate and sweep result sizes differ");
         assert_eq!(s.len(), s_g.len(), "secondary data sizes differ");
+        // One size of secondary data for the whole run (the solid's
+        // displacement), so every IQN column carries it.
+        if let Some(width) = self.secondary_len {
+            assert_eq!(s_g.len(), width, "secondary data changed size");
+        }
+        self.secondary_len = Some(s_g.len());
         if self.previous.is_none() {
             self.set_scale(g);
         }
@@ -227,13 +236,7 @@ impl Accelerator {
                     self.columns.push(Column {
                         residual: diff(&r, r_prev),
                         result: diff(&gs, g_prev),
-                        // A participant that sends no secondary data in one
-                        // step gives columns without it.
-                        secondary: if s_prev.len() == s_g.len() {
-                            diff(s_g, s_prev)
-                        } else {
-                            vec![0.0; s_g.len()]
-                        },
+                        secondary: diff(s_g, s_prev),
                     });
                 }
                 match self.quasi_newton(&r, &gs, s_g, filter) {
@@ -327,10 +330,8 @@ impl Accelerator {
             for (xi, wi) in x.iter_mut().zip(&all[c].result) {
                 *xi += a * wi;
             }
-            if all[c].secondary.len() == s.len() {
-                for (si, wi) in s.iter_mut().zip(&all[c].secondary) {
-                    *si += a * wi;
-                }
+            for (si, wi) in s.iter_mut().zip(&all[c].secondary) {
+                *si += a * wi;
             }
         }
         Some((x, s))
