@@ -59,8 +59,9 @@ variant_flags() { case $1 in couette|two_blocks|asperities) echo --keep-dt ;; es
 # NY = 20 instead of 2.5x; docs/benchmarks/flow_regimes.md). That needs NY
 # an odd multiple of 5, which variant.py's scaling of NY = 25 (13, 49) is
 # not: the levels are set here (h = 0.067, 0.04, 0.022 mm). The fine one
-# (321 x 45) is defective: a spurious reverse flow at the asperities'
-# upstream corners (docs/benchmarks/flow_regimes.md, resolution study).
+# (321 x 45) needs the template's three pressure correctors (931e2ae; with
+# two its step diverged into a corner flow: docs/benchmarks/flow_regimes.md,
+# resolution study).
 foam_rows_on_tops() { case $1 in coarse) echo 15 ;; medium) echo 25 ;; fine) echo 45 ;; esac; }
 
 run_one() { # case_file run_dir resolution
