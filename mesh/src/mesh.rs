@@ -217,25 +217,44 @@ impl Mesh {
     /// Build boundary facets from the cells: every facet that belongs to one
     /// cell only. Returns them untagged (tag 0) in one block per kind.
     pub fn exterior_facets(&self) -> Vec<CellBlock> {
-        // Key: the facet's vertices sorted, padded (facets have at most 4).
-        let mut count: HashMap<[usize; 4], (CellKind, Vec<usize>, u32)> = HashMap::new();
-        for (_, kind, nodes, _) in self.iter_cells() {
+        // Every facet of every cell, keyed by its vertices sorted and padded
+        // (facets have at most 4); after sorting, a key that occurs once is
+        // on the boundary. Sorting beats a hash map of facets here: a
+        // generated 320 x 160 Q2 grid spent a tenth of the fluid's set-up
+        // hashing them.
+        let cells: Vec<(CellKind, &[usize])> = self
+            .iter_cells()
+            .map(|(_, kind, nodes, _)| (kind, nodes))
+            .collect();
+        let mut keyed: Vec<([usize; 4], u32, u8)> = Vec::new();
+        for (c, &(kind, nodes)) in cells.iter().enumerate() {
             for (fi, f) in kind.facets().iter().enumerate() {
                 let mut key = [usize::MAX; 4];
                 for (k, &l) in f.iter().enumerate() {
                     key[k] = nodes[l];
                 }
                 key.sort_unstable();
-                count
-                    .entry(key)
-                    .or_insert_with(|| (kind.facet_kind(), facet_nodes(kind, nodes, fi), 0))
-                    .2 += 1;
+                keyed.push((key, c as u32, fi as u8));
             }
         }
-        let mut boundary: Vec<_> = count.into_values().filter(|v| v.2 == 1).collect();
+        keyed.sort_unstable_by_key(|&(key, _, _)| key);
+        let mut boundary: Vec<(CellKind, Vec<usize>)> = Vec::new();
+        let mut i = 0;
+        while i < keyed.len() {
+            let mut j = i + 1;
+            while j < keyed.len() && keyed[j].0 == keyed[i].0 {
+                j += 1;
+            }
+            if j == i + 1 {
+                let (_, c, fi) = keyed[i];
+                let (kind, nodes) = cells[c as usize];
+                boundary.push((kind.facet_kind(), facet_nodes(kind, nodes, fi as usize)));
+            }
+            i = j;
+        }
         boundary.sort_by(|a, b| a.1.cmp(&b.1));
         let mut blocks: Vec<CellBlock> = Vec::new();
-        for (kind, nodes, _) in boundary {
+        for (kind, nodes) in boundary {
             match blocks.iter_mut().find(|b| b.kind == kind) {
                 Some(b) => b.push(&nodes, 0),
                 None => {
