@@ -5,6 +5,7 @@
 //! - [`generate`]: structured rectangles and boxes;
 //! - [`element`], [`quadrature`], [`fe`]: Lagrange reference elements,
 //!   Gauss rules and per-cell finite-element values;
+//! - [`lu`]: sparse LU with a chosen column ordering, analysed once;
 //! - [`sparse`]: assembly into faer matrices, Dirichlet elimination and
 //!   reusable factorisations;
 //! - [`expr`]: expressions of x, y, z, t used in configs;
@@ -18,6 +19,7 @@ pub mod fe;
 pub mod generate;
 pub mod geometry;
 pub mod io;
+pub mod lu;
 pub mod mesh;
 pub mod quadrature;
 pub mod sparse;
