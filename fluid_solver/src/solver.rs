@@ -15,7 +15,9 @@ use tfsi_protocol::FLUID_OUTPUT_FIELDS;
 
 use crate::config::{FluidConfig, Scheme, ThermalCondition, VelocityCondition};
 use crate::space::{Space, NN, NP};
-use crate::system::{momentum_columns, scalar_columns, Blocks, Factored, ReducedSystem};
+use crate::system::{
+    momentum_nodes, Blocks, Factored, MomentumColumns, ReducedSystem, ScalarColumns,
+};
 use crate::FluidError;
 
 /// Penalty data per velocity/temperature node, nodal and lumped.
@@ -331,7 +333,11 @@ impl FluidSolver {
         let (momentum, (energy, constant)) = rayon::join(
             || {
                 let started = Instant::now();
-                let system = ReducedSystem::new(2 * n + np, &momentum_columns(&space), &fixed_dofs);
+                let system = ReducedSystem::new(
+                    &MomentumColumns(&space),
+                    &fixed_dofs,
+                    Some(&momentum_nodes(&space)),
+                );
                 (system, started.elapsed().as_secs_f64())
             },
             || {
@@ -339,7 +345,7 @@ impl FluidSolver {
                     || {
                         let started = Instant::now();
                         let (temp_dofs, temperature_fixed) = prescribed(&temp);
-                        let system = ReducedSystem::new(n, &scalar_columns(&space), &temp_dofs);
+                        let system = ReducedSystem::new(&ScalarColumns(&space), &temp_dofs, None);
                         (system, temperature_fixed, started.elapsed().as_secs_f64())
                     },
                     || {
@@ -366,9 +372,15 @@ impl FluidSolver {
             reason: e,
         })?;
         tracing::debug!(
-            "fluid set-up: symbolic LU of momentum {momentum_seconds:.3} s and energy \
+            "fluid set-up: symbolic LU of momentum {momentum_seconds:.3} s (ordering {:.3} s, \
+             structure {:.3} s; {} unknowns, {} entries, fill bound {}) and energy \
              {energy_seconds:.3} s, constant matrices {constant_seconds:.3} s, side by side in \
              {:.3} s",
+            momentum.analysis().ordering_seconds,
+            momentum.analysis().structure_seconds,
+            momentum.n_free(),
+            momentum.nnz(),
+            momentum.analysis().fill_bound,
             analysis_started.elapsed().as_secs_f64()
         );
         let domain_area = space.node_integral.iter().sum();
@@ -1328,9 +1340,18 @@ fn prescribed(slots: &[Option<Fixed>]) -> (Vec<usize>, Vec<Fixed>) {
 /// matrices that do not change in time.
 fn constant_matrices(space: &Space) -> (Vec<f64>, Vec<f64>, [Vec<f64>; 2]) {
     let nnz = space.pattern.nnz();
-    let mut mass = vec![0.0; nnz];
-    let mut stiffness = vec![0.0; nnz];
-    let mut div = [vec![0.0; nnz], vec![0.0; nnz]];
+    // Zeros written, not `vec![0.0; nnz]`: calloc's lazily zeroed pages,
+    // read and then written by the scatter below, fault twice and flush
+    // the other core's TLB each time (a fifth of the set-up at 4.6e5
+    // momentum unknowns, measured with perf).
+    let written_zeros = || {
+        let mut v = Vec::with_capacity(nnz);
+        v.resize(nnz, 0.0);
+        v
+    };
+    let mut mass = written_zeros();
+    let mut stiffness = written_zeros();
+    let mut div = [written_zeros(), written_zeros()];
     let locals: Vec<ConstantLocals> = space
         .geometry
         .par_iter()

@@ -3,10 +3,8 @@
 //! arrays assembled on the node-graph pattern, so a new numeric matrix is
 //! one pass over the values and the symbolic LU is computed once.
 
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
-use faer::MatMut;
+use faer::sparse::SymbolicSparseColMat;
+use tfsi_mesh::lu::{LuAnalysis, LuFactors};
 
 use crate::space::Space;
 
@@ -55,27 +53,29 @@ pub struct ReducedSystem {
     pub free: Vec<usize>,
     /// Global unknown of each prescribed index.
     pub fixed: Vec<usize>,
-    symbolic_matrix: SymbolicSparseColMat<usize>,
     sources: Vec<Source>,
     /// (free row, source, fixed index): A_free,fixed entries moved to the
     /// right-hand side.
     lift: Vec<(usize, Source, usize)>,
-    symbolic_lu: SymbolicLu<usize>,
+    analysis: LuAnalysis,
 }
 
 /// The numeric factorisation of the current matrix.
 pub struct Factored {
-    lu: Lu<usize, f64>,
+    lu: LuFactors,
 }
 
 impl ReducedSystem {
-    /// `columns[j]` lists the (row, source) entries of global column j in
-    /// increasing row order; `fixed` are the prescribed unknowns.
+    /// `columns` lists the (row, source) entries of each global column in
+    /// increasing row order; `fixed` are the prescribed unknowns; `node[j]`,
+    /// if given, is the mesh node of unknown j: the LU ordering then keeps
+    /// each node's unknowns together (see `LuAnalysis::with_groups`).
     pub fn new(
-        n: usize,
-        columns: &[Vec<(usize, Source)>],
+        columns: &impl Columns,
         fixed: &[usize],
+        node: Option<&[usize]>,
     ) -> Result<Self, String> {
+        let n = columns.n_columns();
         let mut is_fixed = vec![false; n];
         for &d in fixed {
             is_fixed[d] = true;
@@ -98,15 +98,20 @@ impl ReducedSystem {
         let mut row_idx = Vec::new();
         let mut sources = Vec::new();
         let mut lift = Vec::new();
-        for (j, col) in columns.iter().enumerate() {
+        row_idx.reserve_exact(columns.n_entries());
+        sources.reserve_exact(columns.n_entries());
+        let mut col = Vec::new();
+        for j in 0..n {
+            col.clear();
+            columns.column(j, &mut col);
             if is_fixed[j] {
-                for &(r, s) in col {
+                for &(r, s) in &col {
                     if !is_fixed[r] {
                         lift.push((free_index[r], s, fixed_index[j]));
                     }
                 }
             } else {
-                for &(r, s) in col {
+                for &(r, s) in &col {
                     if !is_fixed[r] {
                         row_idx.push(free_index[r]);
                         sources.push(s);
@@ -117,21 +122,31 @@ impl ReducedSystem {
         }
         let nf = free.len();
         let symbolic_matrix = SymbolicSparseColMat::new_checked(nf, nf, col_ptr, None, row_idx);
-        let symbolic_lu = SymbolicLu::try_new(symbolic_matrix.as_ref())
-            .map_err(|e| format!("symbolic LU analysis failed: {e:?}"))?;
+        let analysis = match node {
+            Some(node) => {
+                let groups: Vec<usize> = free.iter().map(|&d| node[d]).collect();
+                LuAnalysis::with_groups(symbolic_matrix, &groups)
+            }
+            None => LuAnalysis::new(symbolic_matrix),
+        }
+        .map_err(|e| e.to_string())?;
         Ok(ReducedSystem {
             free_index,
             free,
             fixed: fixed_list,
-            symbolic_matrix,
             sources,
             lift,
-            symbolic_lu,
+            analysis,
         })
     }
 
     pub fn n_free(&self) -> usize {
         self.free.len()
+    }
+
+    /// The symbolic LU analysis (its ordering and structure timings).
+    pub fn analysis(&self) -> &LuAnalysis {
+        &self.analysis
     }
 
     pub fn nnz(&self) -> usize {
@@ -156,7 +171,7 @@ impl ReducedSystem {
     /// r = rhs - A x on the free unknowns.
     pub fn residual(&self, values: &[f64], rhs: &[f64], x_free: &[f64]) -> Vec<f64> {
         let mut r = rhs.to_vec();
-        let m = self.symbolic_matrix.as_ref();
+        let m = self.analysis.pattern();
         let (cp, ri) = (m.col_ptr(), m.row_idx());
         for j in 0..self.n_free() {
             let xj = x_free[j];
@@ -171,10 +186,10 @@ impl ReducedSystem {
 
     /// Numeric LU of the current values (the symbolic analysis is reused).
     pub fn factor(&self, values: &[f64]) -> Result<Factored, String> {
-        let m = SparseColMatRef::new(self.symbolic_matrix.as_ref(), values);
-        Lu::try_new_with_symbolic(self.symbolic_lu.clone(), m)
+        self.analysis
+            .factor(values)
             .map(|lu| Factored { lu })
-            .map_err(|e| format!("numeric LU factorisation failed: {e:?}"))
+            .map_err(|e| e.to_string())
     }
 
     /// Scatter free values and prescribed values into a global vector.
@@ -195,27 +210,54 @@ impl ReducedSystem {
 
 impl Factored {
     pub fn solve_in_place(&self, rhs: &mut [f64]) {
-        let n = rhs.len();
-        self.lu
-            .solve_in_place(MatMut::from_column_major_slice_mut(rhs, n, 1));
+        self.lu.solve_in_place(rhs);
     }
+}
+
+/// The entry recipes of a global matrix, one column at a time: the
+/// momentum matrix has ~1e7 entries over ~5e5 columns, and building them
+/// all before reducing them was a large part of the set-up (memory written
+/// twice, page faults).
+pub trait Columns: Sync {
+    fn n_columns(&self) -> usize;
+    /// The number of entries (to reserve the arrays once).
+    fn n_entries(&self) -> usize;
+    /// Append column j's (row, source) entries, rows increasing.
+    fn column(&self, j: usize, out: &mut Vec<(usize, Source)>);
 }
 
 /// Columns of the momentum-continuity matrix over the unknowns
 /// [u_x (nodes), u_y (nodes), p (vertices)].
-pub fn momentum_columns(space: &Space) -> Vec<Vec<(usize, Source)>> {
-    let n = space.n_dofs;
-    let np = space.n_pressure();
-    let pat = &space.pattern;
-    let mut cols = Vec::with_capacity(2 * n + np);
-    for c in 0..2u8 {
-        for j in 0..n {
-            let mut col = Vec::new();
-            let range = pat.col_ptr[j]..pat.col_ptr[j + 1];
+pub struct MomentumColumns<'a>(pub &'a Space);
+
+impl Columns for MomentumColumns<'_> {
+    fn n_columns(&self) -> usize {
+        2 * self.0.n_dofs + self.0.n_pressure()
+    }
+
+    fn n_entries(&self) -> usize {
+        let space = self.0;
+        let divergence = space
+            .pattern
+            .row_idx
+            .iter()
+            .filter(|&&i| space.pressure_index[i] != usize::MAX)
+            .count();
+        // Both velocity blocks, the divergence below them and its transpose.
+        2 * space.pattern.row_idx.len() + 4 * divergence
+    }
+
+    fn column(&self, j: usize, out: &mut Vec<(usize, Source)>) {
+        let space = self.0;
+        let n = space.n_dofs;
+        let pat = &space.pattern;
+        if j < 2 * n {
+            let (c, node) = ((j / n) as u8, j % n);
+            let range = pat.col_ptr[node]..pat.col_ptr[node + 1];
             for k in range.clone() {
                 let i = pat.row_idx[k];
-                let diag = if i == j { j as u32 } else { u32::MAX };
-                col.push((
+                let diag = if i == node { node as u32 } else { u32::MAX };
+                out.push((
                     c as usize * n + i,
                     Source::Node {
                         pos: k as u32,
@@ -228,7 +270,7 @@ pub fn momentum_columns(space: &Space) -> Vec<Vec<(usize, Source)>> {
                 let i = pat.row_idx[k];
                 let q = space.pressure_index[i];
                 if q != usize::MAX {
-                    col.push((
+                    out.push((
                         2 * n + q,
                         Source::Div {
                             comp: c,
@@ -237,46 +279,57 @@ pub fn momentum_columns(space: &Space) -> Vec<Vec<(usize, Source)>> {
                     ));
                 }
             }
-            cols.push(col);
-        }
-    }
-    for &v in &space.pressure_nodes {
-        let mut col = Vec::new();
-        for c in 0..2u8 {
-            for k in pat.col_ptr[v]..pat.col_ptr[v + 1] {
-                let i = pat.row_idx[k];
-                col.push((
-                    c as usize * n + i,
-                    Source::Div {
-                        comp: c,
-                        pos: space.transpose[k] as u32,
-                    },
-                ));
+        } else {
+            let v = space.pressure_nodes[j - 2 * n];
+            for c in 0..2u8 {
+                for k in pat.col_ptr[v]..pat.col_ptr[v + 1] {
+                    let i = pat.row_idx[k];
+                    out.push((
+                        c as usize * n + i,
+                        Source::Div {
+                            comp: c,
+                            pos: space.transpose[k] as u32,
+                        },
+                    ));
+                }
             }
         }
-        cols.push(col);
     }
-    cols
+}
+
+/// The mesh node of each momentum-continuity unknown (the order of
+/// `momentum_columns`).
+pub fn momentum_nodes(space: &Space) -> Vec<usize> {
+    let n = space.n_dofs;
+    let mut node: Vec<usize> = (0..n).chain(0..n).collect();
+    node.extend_from_slice(&space.pressure_nodes);
+    node
 }
 
 /// Columns of a scalar (temperature) matrix over the nodes.
-pub fn scalar_columns(space: &Space) -> Vec<Vec<(usize, Source)>> {
-    let pat = &space.pattern;
-    (0..space.n_dofs)
-        .map(|j| {
-            (pat.col_ptr[j]..pat.col_ptr[j + 1])
-                .map(|k| {
-                    let i = pat.row_idx[k];
-                    let diag = if i == j { j as u32 } else { u32::MAX };
-                    (
-                        i,
-                        Source::Node {
-                            pos: k as u32,
-                            diag,
-                        },
-                    )
-                })
-                .collect()
-        })
-        .collect()
+pub struct ScalarColumns<'a>(pub &'a Space);
+
+impl Columns for ScalarColumns<'_> {
+    fn n_columns(&self) -> usize {
+        self.0.n_dofs
+    }
+
+    fn n_entries(&self) -> usize {
+        self.0.pattern.row_idx.len()
+    }
+
+    fn column(&self, j: usize, out: &mut Vec<(usize, Source)>) {
+        let pat = &self.0.pattern;
+        for k in pat.col_ptr[j]..pat.col_ptr[j + 1] {
+            let i = pat.row_idx[k];
+            let diag = if i == j { j as u32 } else { u32::MAX };
+            out.push((
+                i,
+                Source::Node {
+                    pos: k as u32,
+                    diag,
+                },
+            ));
+        }
+    }
 }
