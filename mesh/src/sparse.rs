@@ -88,6 +88,42 @@ impl Triplets {
     }
 }
 
+/// A CSR matrix from triplets, duplicates summed in the order given, the
+/// sort done on the rayon pool (faer's `try_new_from_triplets` sorts on one
+/// core: a fifth of the coordinator's transfer build at 1e5 cell pairs).
+/// The sort is stable, so the sums are those of a sequential pass.
+pub fn csr_from_triplets(
+    nrows: usize,
+    ncols: usize,
+    entries: &mut [Triplet<usize, usize, f64>],
+) -> Result<Csr, MeshError> {
+    if let Some(e) = entries.iter().find(|e| e.row >= nrows || e.col >= ncols) {
+        return Err(MeshError::Solve(format!(
+            "entry ({}, {}) outside a {nrows} x {ncols} matrix",
+            e.row, e.col
+        )));
+    }
+    entries.par_sort_by_key(|e| (e.row, e.col));
+    let mut row_ptr = vec![0usize; nrows + 1];
+    let mut col_idx = Vec::with_capacity(entries.len());
+    let mut values: Vec<f64> = Vec::with_capacity(entries.len());
+    let mut last = None;
+    for e in entries.iter() {
+        if last == Some((e.row, e.col)) {
+            *values.last_mut().expect("a previous entry") += e.val;
+        } else {
+            row_ptr[e.row + 1] += 1;
+            col_idx.push(e.col);
+            values.push(e.val);
+            last = Some((e.row, e.col));
+        }
+    }
+    for i in 0..nrows {
+        row_ptr[i + 1] += row_ptr[i];
+    }
+    Ok(csr_from_parts(nrows, ncols, row_ptr, col_idx, values))
+}
+
 /// Assemble in parallel: `local(item, out)` appends the triplets of one item
 /// (usually a cell); items are processed in chunks on the rayon pool.
 pub fn assemble_parallel<F>(n_items: usize, nrows: usize, ncols: usize, local: F) -> Triplets

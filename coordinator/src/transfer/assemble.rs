@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use faer::sparse::{SparseRowMat, Triplet};
+use faer::sparse::Triplet;
 use rayon::prelude::*;
 use tfsi_mesh::geometry::polyhedron::Faces;
 use tfsi_mesh::geometry::{clip_convex_polygon, clip_tolerance, BoxTree, Point2, SimplexRule};
@@ -122,17 +122,18 @@ pub(crate) fn assemble(
         bt.extend(a.b);
         mt.extend(a.m);
     }
-    let to_csr = |r, c, t: &[Triplet<usize, usize, f64>]| {
-        SparseRowMat::try_new_from_triplets(r, c, t)
-            .map_err(|e| TransferError::Solve(format!("building the sparse operator: {e:?}")))
+    let to_csr = |r, c, t: &mut [Triplet<usize, usize, f64>]| {
+        tfsi_mesh::sparse::csr_from_triplets(r, c, t)
+            .map_err(|e| TransferError::Solve(format!("building the sparse operator: {e}")))
     };
-    let b = to_csr(fluid.n_dofs, solid.n_dofs, &bt)?;
-    drop(bt);
-    let overlap_mass = if with_mass {
-        Some(to_csr(fluid.n_dofs, fluid.n_dofs, &mt)?)
-    } else {
-        None
-    };
+    // B and the overlap mass are independent: side by side.
+    let (b, overlap_mass) = rayon::join(
+        || to_csr(fluid.n_dofs, solid.n_dofs, &mut bt),
+        || with_mass.then(|| to_csr(fluid.n_dofs, fluid.n_dofs, &mut mt)),
+    );
+    drop((bt, mt));
+    let b = b?;
+    let overlap_mass = overlap_mass.transpose()?;
     stats.seconds = start.elapsed().as_secs_f64();
     Ok(Assembled {
         b,
