@@ -248,19 +248,26 @@ impl LuAnalysis {
     }
 }
 
+/// Where each bucket starts when `keys` (each < `n_buckets`) are sorted by
+/// counting: `n_buckets + 1` offsets.
+fn bucket_starts(keys: impl Iterator<Item = usize>, n_buckets: usize) -> Vec<usize> {
+    let mut start = vec![0usize; n_buckets + 1];
+    for k in keys {
+        start[k + 1] += 1;
+    }
+    for b in 0..n_buckets {
+        start[b + 1] += start[b];
+    }
+    start
+}
+
 /// Aᵀ's pattern by counting sort, and where each entry of A lands in it.
 fn transpose_pattern(
     a: SymbolicSparseColMatRef<'_, usize>,
 ) -> (SymbolicSparseColMat<usize>, Vec<usize>) {
     let (n, nnz) = (a.nrows(), a.compute_nnz());
     let (col_ptr, row_idx) = (a.col_ptr(), a.row_idx());
-    let mut t_ptr = vec![0usize; n + 1];
-    for &i in row_idx {
-        t_ptr[i + 1] += 1;
-    }
-    for i in 0..n {
-        t_ptr[i + 1] += t_ptr[i];
-    }
+    let t_ptr = bucket_starts(row_idx.iter().copied(), n);
     let mut next = t_ptr[..n].to_vec();
     let mut t_idx = vec![0usize; nnz];
     let mut position = vec![0usize; nnz];
@@ -308,13 +315,7 @@ fn order_grouped(
     let n = a.ncols();
     let n_groups = groups.iter().max().map_or(0, |&g| g + 1);
     // Columns of each group (counting sort keeps them in original order).
-    let mut members_ptr = vec![0usize; n_groups + 1];
-    for &g in groups {
-        members_ptr[g + 1] += 1;
-    }
-    for g in 0..n_groups {
-        members_ptr[g + 1] += members_ptr[g];
-    }
+    let members_ptr = bucket_starts(groups.iter().copied(), n_groups);
     let mut next = members_ptr[..n_groups].to_vec();
     let mut members = vec![0usize; n];
     for (j, &g) in groups.iter().enumerate() {
