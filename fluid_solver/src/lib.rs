@@ -33,6 +33,18 @@ pub mod solver;
 pub mod space;
 pub mod system;
 
+/// Log to stderr, filtered by `RUST_LOG` or else `default_filter` (the
+/// participant binary and the bench).
+pub fn init_logging(default_filter: &str) {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_filter)),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+}
+
 pub use config::FluidConfig;
 pub use error::FluidError;
 pub use run::RunConfig;

@@ -10,6 +10,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 use tfsi_mesh::io::{Field, PvdWriter};
+use tfsi_mesh::sparse::zeros_written;
 use tfsi_mesh::{Expr, Mesh};
 use tfsi_protocol::FLUID_OUTPUT_FIELDS;
 
@@ -1340,18 +1341,9 @@ fn prescribed(slots: &[Option<Fixed>]) -> (Vec<usize>, Vec<Fixed>) {
 /// matrices that do not change in time.
 fn constant_matrices(space: &Space) -> (Vec<f64>, Vec<f64>, [Vec<f64>; 2]) {
     let nnz = space.pattern.nnz();
-    // Zeros written, not `vec![0.0; nnz]`: calloc's lazily zeroed pages,
-    // read and then written by the scatter below, fault twice and flush
-    // the other core's TLB each time (a fifth of the set-up at 4.6e5
-    // momentum unknowns, measured with perf).
-    let written_zeros = || {
-        let mut v = Vec::with_capacity(nnz);
-        v.resize(nnz, 0.0);
-        v
-    };
-    let mut mass = written_zeros();
-    let mut stiffness = written_zeros();
-    let mut div = [written_zeros(), written_zeros()];
+    let mut mass = zeros_written(nnz);
+    let mut stiffness = zeros_written(nnz);
+    let mut div = [zeros_written(nnz), zeros_written(nnz)];
     let locals: Vec<ConstantLocals> = space
         .geometry
         .par_iter()

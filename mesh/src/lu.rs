@@ -32,7 +32,6 @@ use crate::MeshError;
 /// supernodal structure, and the transpose's pattern with the map from
 /// each entry of A to its place in Aᵀ (the numeric factorisation needs both).
 pub struct LuAnalysis {
-    n: usize,
     col_perm_fwd: Vec<usize>,
     col_perm_inv: Vec<usize>,
     symbolic: SymbolicSupernodalLu<usize>,
@@ -170,7 +169,6 @@ impl LuAnalysis {
         .map_err(|e| solve_error("supernodal LU analysis", e))?;
 
         Ok(LuAnalysis {
-            n,
             col_perm_fwd,
             col_perm_inv,
             symbolic,
@@ -184,7 +182,7 @@ impl LuAnalysis {
     }
 
     pub fn dim(&self) -> usize {
-        self.n
+        self.pattern.nrows()
     }
 
     /// The columns in elimination order.
@@ -198,7 +196,7 @@ impl LuAnalysis {
     }
 
     fn col_perm(&self) -> PermRef<'_, usize> {
-        PermRef::new_checked(&self.col_perm_fwd, &self.col_perm_inv, self.n)
+        PermRef::new_checked(&self.col_perm_fwd, &self.col_perm_inv, self.dim())
     }
 
     /// LU with partial pivoting of the matrix with this pattern and
@@ -219,8 +217,8 @@ impl LuAnalysis {
         let at = SparseColMatRef::new(self.transpose.as_ref(), &t_values);
         let mut factors = LuFactors {
             lu: SupernodalLu::new(),
-            row_perm_fwd: vec![0; self.n],
-            row_perm_inv: vec![0; self.n],
+            row_perm_fwd: vec![0; self.dim()],
+            row_perm_inv: vec![0; self.dim()],
             col_perm_fwd: self.col_perm_fwd.clone(),
             col_perm_inv: self.col_perm_inv.clone(),
         };

@@ -78,7 +78,7 @@ impl Triplets {
     }
 
     pub fn to_csr(&self) -> Csr {
-        SparseRowMat::try_new_from_triplets(self.nrows, self.ncols, &self.entries)
+        csr_from_triplets(self.nrows, self.ncols, &mut self.entries.clone())
             .expect("triplet indices are checked on insertion by the assemblers")
     }
 
@@ -86,6 +86,17 @@ impl Triplets {
         SparseColMat::try_new_from_triplets(self.nrows, self.ncols, &self.entries)
             .expect("triplet indices are checked on insertion by the assemblers")
     }
+}
+
+/// `n` zeros, written: the start of arrays that assembly scatters into.
+/// `vec![0.0; n]` comes from calloc's lazily zeroed pages, and a scatter
+/// reads each page before it writes it: two page faults and, in a threaded
+/// process, a TLB flush of the other cores per page (a fifth of the fluid's
+/// set-up at 4.6e5 momentum unknowns, measured with perf).
+pub fn zeros_written(n: usize) -> Vec<f64> {
+    let mut v = Vec::with_capacity(n);
+    v.resize(n, 0.0);
+    v
 }
 
 /// A CSR matrix from triplets, duplicates summed in the order given, the

@@ -10,7 +10,7 @@
 
 use rayon::prelude::*;
 use tfsi_mesh::fe::CellValues;
-use tfsi_mesh::sparse::{csr_from_parts, Csr};
+use tfsi_mesh::sparse::{csr_from_parts, zeros_written, Csr};
 use tfsi_mesh::{CellKind, Expr, Mesh};
 
 use crate::config::HeatCapacity;
@@ -302,11 +302,11 @@ impl Operators {
         let nd = dim * n;
         let graph = NodeGraph::new(mesh);
         let nnz = graph.adj.len();
-        let mut mass = vec![0.0; nnz * dim * dim];
-        let mut stiff = vec![0.0; nnz * dim * dim];
-        let mut coupling = vec![0.0; nnz * dim];
-        let mut cap = vec![0.0; nnz];
-        let mut cond = vec![0.0; nnz];
+        let mut mass = zeros_written(nnz * dim * dim);
+        let mut stiff = zeros_written(nnz * dim * dim);
+        let mut coupling = zeros_written(nnz * dim);
+        let mut cap = zeros_written(nnz);
+        let mut cond = zeros_written(nnz);
         let stride = mesh
             .cells
             .iter()

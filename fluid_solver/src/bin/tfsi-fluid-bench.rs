@@ -41,13 +41,7 @@ outflow = true
 
 fn main() -> anyhow::Result<()> {
     // `RUST_LOG=tfsi_fluid=debug` prints the set-up's phases on stderr.
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    tfsi_fluid::init_logging("warn");
     let (mut plain, mut triangles, mut reuse, mut steps) = (false, false, true, 4usize);
     let mut sizes: Vec<usize> = Vec::new();
     let mut args = std::env::args().skip(1);

@@ -47,13 +47,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    tfsi_fluid::init_logging("info");
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run { config, output } => run_file(&config, output.as_deref()).map(|s| {
