@@ -15,6 +15,10 @@
 //! Fields of different size and magnitude (m/s against K) are scaled by the
 //! norm of their first sweep result in each time step, so neither the Aitken
 //! factor nor the least-squares fit is decided by the temperature alone.
+//! That norm is floored at what the convergence test accepts as zero
+//! ([`scale_floor`]): a field that is round-off (a rock that does not move,
+//! ~1e-21 m/s) would otherwise be blown up to order one, and its noise would
+//! decide the fit and stall the other fields.
 //!
 //! Secondary data ([`Accelerator::next_with_secondary`]; the solid's
 //! displacement, which places the transfer's geometry) takes no part in the
@@ -115,6 +119,8 @@ pub struct Accelerator {
     fields: Vec<Range<usize>>,
     /// Per-field scale factors for this time step (set at the first sweep).
     scale: Vec<f64>,
+    /// Smallest RMS norm a field is scaled by ([`scale_floor`]).
+    scale_floor: f64,
     /// Scaled residual, scaled sweep result and secondary sweep result of the
     /// previous iteration.
     previous: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
@@ -142,6 +148,7 @@ impl Accelerator {
         Accelerator {
             config,
             scale: vec![1.0; fields.len()],
+            scale_floor: 0.0,
             fields,
             previous: None,
             omega,
@@ -150,6 +157,14 @@ impl Accelerator {
             last_columns_used: 0,
             secondary_len: None,
         }
+    }
+
+    /// Scale no field by less than `floor` (RMS, in the field's units):
+    /// [`scale_floor`] of the convergence test. 0 (the default) scales every
+    /// field by its own norm.
+    pub fn with_scale_floor(mut self, floor: f64) -> Self {
+        self.scale_floor = floor;
+        self
     }
 
     /// The relaxation factor of the last update (the initial one for IQN's
@@ -340,7 +355,9 @@ impl Accelerator {
     fn set_scale(&mut self, g: &[f64]) {
         for (s, range) in self.scale.iter_mut().zip(&self.fields) {
             let part = &g[range.clone()];
-            let norm = (dot(part, part) / part.len().max(1) as f64).sqrt();
+            let norm = (dot(part, part) / part.len().max(1) as f64)
+                .sqrt()
+                .max(self.scale_floor);
             *s = if norm > 0.0 { 1.0 / norm } else { 1.0 };
         }
     }
@@ -363,6 +380,21 @@ impl Accelerator {
             }
         }
         out
+    }
+}
+
+/// The scale floor that matches the coupling's convergence test: a field is
+/// converged when its relative residual is below `tolerance` or its RMS
+/// residual below `absolute_tolerance` (0: not used). Scaled by
+/// 1 / max(RMS norm, `absolute_tolerance / tolerance`), its scaled residual
+/// is below `tolerance` exactly when the test passes, so the fit weighs
+/// every field by how far it is from converged, and a field of round-off
+/// counts for nothing.
+pub fn scale_floor(tolerance: f64, absolute_tolerance: f64) -> f64 {
+    if absolute_tolerance > 0.0 {
+        absolute_tolerance / tolerance
+    } else {
+        0.0
     }
 }
 
@@ -527,6 +559,78 @@ mod tests {
         assert!(k <= 2 * n + 2, "{k}");
         let small = (0..n).map(|i| (y[i] - x[i]).abs()).fold(0.0, f64::max);
         assert!(small < 1e-8, "small field error {small:e}");
+    }
+
+    /// The coupling loop's test: every field's relative residual below
+    /// `tolerance` or its RMS residual below `absolute_tolerance`.
+    fn converged(
+        fields: &[Range<usize>],
+        y: &[f64],
+        g: &[f64],
+        tolerance: f64,
+        absolute_tolerance: f64,
+    ) -> bool {
+        fields.iter().all(|f| {
+            let r: Vec<f64> = f.clone().map(|i| g[i] - y[i]).collect();
+            let (rn, gn) = (dot(&r, &r).sqrt(), dot(&g[f.clone()], &g[f.clone()]).sqrt());
+            rn <= tolerance * gn || rn / (f.len() as f64).sqrt() < absolute_tolerance
+        })
+    }
+
+    #[test]
+    fn a_field_of_round_off_does_not_stall_the_others() {
+        // A temperature (order 300 K) coupled through a linear map, and a
+        // velocity whose sweep result is round-off, 1e-21 m/s of noise
+        // whatever the iterate: a rock that does not move (3.3 on OpenFOAM).
+        let n = 10;
+        let (a, mut b) = problem(n, 0.9, 6);
+        b.add_scalar_mut(300.0);
+        let (tolerance, absolute_tolerance) = (1e-6, 1e-12);
+        let run = |floor: f64, noise_nodes: usize| -> usize {
+            let mut fields = vec![0..n];
+            if noise_nodes > 0 {
+                fields.push(n..n + noise_nodes);
+            }
+            let cfg = AccelerationConfig::IqnIls {
+                initial_relaxation: 0.5,
+                reuse_steps: 0,
+                filter: 1e-10,
+            };
+            let mut acc = Accelerator::new(cfg, fields.clone()).with_scale_floor(floor);
+            acc.start_step();
+            let mut seed = 7u64;
+            let mut y = vec![0.0; n + noise_nodes];
+            for k in 1..=60 {
+                let mut g = (&a * DVector::from_column_slice(&y[..n]) + &b)
+                    .as_slice()
+                    .to_vec();
+                for _ in 0..noise_nodes {
+                    seed = seed
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    g.push(1e-21 * ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5));
+                }
+                if converged(&fields, &y, &g, tolerance, absolute_tolerance) {
+                    return k;
+                }
+                y = acc.next(&y, &g);
+            }
+            usize::MAX
+        };
+        let alone = run(0.0, 0);
+        let floored = run(scale_floor(tolerance, absolute_tolerance), n);
+        let unfloored = run(0.0, n);
+        eprintln!(
+            "sweeps to converge: temperature alone {alone}, with a round-off velocity \
+             {floored} (scale floored), {unfloored} (each field by its own norm)"
+        );
+        assert!(alone <= n + 2, "{alone}");
+        // The floored noise enters the fit at 1e-21 / 1e-6 = 1e-15 of the
+        // temperature's weight: the same sweeps as without it.
+        assert_eq!(floored, alone);
+        // Scaled by its own norm the noise is of order one, as large as the
+        // temperature's residual, and decides the fit.
+        assert!(unfloored > alone + 5, "{unfloored} against {alone}");
     }
 
     #[test]

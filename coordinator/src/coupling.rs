@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 
 use tfsi_protocol::{AdvanceRequest, AdvanceResponse, FieldData, ParticipantHandle, ProtocolError};
 
-use crate::acceleration::{AccelerationConfig, Accelerator};
+use crate::acceleration::{scale_floor, AccelerationConfig, Accelerator};
 use crate::record::{FieldResidual, IterationRecord, Recorder, StepRecord, StepsCsv};
 use crate::transfer::{Transfer, TransferError};
 
@@ -202,7 +202,8 @@ impl Coupling<'_> {
         let fluid_name = self.fluid.name().to_string();
         let solid_name = self.solid.name().to_string();
         let fields = vec![0..dim * n_solid, dim * n_solid..(dim + 1) * n_solid];
-        let mut accelerator = Accelerator::new(s.acceleration.clone(), fields);
+        let mut accelerator = Accelerator::new(s.acceleration.clone(), fields)
+            .with_scale_floor(scale_floor(s.tolerance, s.absolute_tolerance));
         let mut state = initial;
         let mut summary = RunSummary::default();
         let rho = s.fluid_density;

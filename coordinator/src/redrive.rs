@@ -812,8 +812,11 @@ impl<'r> TransferredInputs<'r> {
                 .clone())
         };
         let fields = vec![0..dim * n_solid, dim * n_solid..(dim + 1) * n_solid];
+        let c = &config.coupling;
         let mut accelerator =
-            crate::acceleration::Accelerator::new(config.coupling.acceleration.clone(), fields);
+            crate::acceleration::Accelerator::new(c.acceleration.clone(), fields).with_scale_floor(
+                crate::acceleration::scale_floor(c.tolerance, c.absolute_tolerance),
+            );
         let mut iterates = BTreeMap::new();
         let mut state: (Vec<f64>, Vec<f64>) = (
             [initial.velocity.as_slice(), &initial.temperature].concat(),
