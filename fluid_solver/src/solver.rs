@@ -17,7 +17,7 @@ use tfsi_protocol::FLUID_OUTPUT_FIELDS;
 use crate::config::{FluidConfig, Scheme, ThermalCondition, VelocityCondition};
 use crate::space::{Space, NN, NP};
 use crate::system::{
-    momentum_nodes, Blocks, Factored, MomentumColumns, ReducedSystem, ScalarColumns,
+    momentum_nodes, Blocks, Factored, MomentumColumns, ReducedSystem, RetiredFactors, ScalarColumns,
 };
 use crate::FluidError;
 
@@ -199,6 +199,9 @@ pub struct FluidSolver {
     /// The factorisation at the checkpoint: a repeated step starts from the
     /// same approximate inverse as the first attempt, so it is bitwise the same.
     saved_lu: Option<Arc<Factored>>,
+    /// Storage of factors no longer used, for the next factorisations.
+    retired_momentum_lu: RetiredFactors,
+    retired_energy_lu: RetiredFactors,
 }
 
 impl FluidSolver {
@@ -431,6 +434,8 @@ impl FluidSolver {
             out_temperature: Vec::new(),
             momentum_lu: None,
             saved_lu: None,
+            retired_momentum_lu: RetiredFactors::default(),
+            retired_energy_lu: RetiredFactors::default(),
         };
         solver.refresh_outputs();
         Ok(solver)
@@ -581,13 +586,17 @@ impl FluidSolver {
     /// Remember the current state (t_n) so a step can be solved again.
     pub fn checkpoint(&mut self) {
         self.saved = Some(self.state.clone());
-        self.saved_lu = self.momentum_lu.clone();
+        if let Some(old) = std::mem::replace(&mut self.saved_lu, self.momentum_lu.clone()) {
+            self.retired_momentum_lu.retire(old);
+        }
     }
 
     /// Go back to the last checkpoint.
     pub fn restore(&mut self) -> Result<(), FluidError> {
         self.state = self.saved.clone().ok_or(FluidError::NoCheckpoint)?;
-        self.momentum_lu = self.saved_lu.clone();
+        if let Some(old) = std::mem::replace(&mut self.momentum_lu, self.saved_lu.clone()) {
+            self.retired_momentum_lu.retire(old);
+        }
         self.refresh_outputs();
         Ok(())
     }
@@ -830,11 +839,12 @@ impl FluidSolver {
         // first approximate inverse: between steps the matrix changes only
         // through the advecting velocity (and dt or the penalty, if those
         // change), so most steps need no new factorisation.
-        let mut lu = if self.config.solver.reuse_factorisation {
-            self.momentum_lu.take()
-        } else {
-            None
-        };
+        let mut lu = self.momentum_lu.take();
+        if !self.config.solver.reuse_factorisation {
+            if let Some(old) = lu.take() {
+                self.retired_momentum_lu.retire(old);
+            }
+        }
         let solved = self.solve_momentum(
             step,
             t_new,
@@ -1029,18 +1039,22 @@ impl FluidSolver {
                 || (!converged && rn > self.config.solver.refactor_ratio * previous_residual)
             {
                 let t1 = Instant::now();
-                // Drop our reference first (the checkpoint may still hold the
-                // old factors; otherwise they are freed before the new ones
-                // are allocated).
-                *lu = None;
-                *lu = Some(Arc::new(sys.factor(&values).map_err(|reason| {
-                    FluidError::Solve {
+                // The old factors lend their storage to the new ones unless
+                // the checkpoint still holds them; then factors retired by a
+                // restore do, if any (so at most two sets are alive, as
+                // when the old ones were freed first).
+                let storage = lu
+                    .take()
+                    .and_then(|old| Arc::try_unwrap(old).ok())
+                    .or_else(|| self.retired_momentum_lu.take());
+                *lu = Some(Arc::new(sys.factor(&values, storage).map_err(
+                    |reason| FluidError::Solve {
                         step,
                         time: t_new,
                         field: "momentum",
                         reason,
-                    }
-                })?));
+                    },
+                )?));
                 report.factor_seconds += t1.elapsed().as_secs_f64();
                 report.factorisations += 1;
                 stale = false;
@@ -1280,12 +1294,14 @@ impl FluidSolver {
         let sys = &self.energy;
         let values = sys.values(&blocks);
         let rhs = sys.reduced_rhs(&blocks, &b, &g);
-        let lu = sys.factor(&values).map_err(|reason| FluidError::Solve {
-            step,
-            time: t_new,
-            field: "energy",
-            reason,
-        })?;
+        let lu = sys
+            .factor(&values, self.retired_energy_lu.take())
+            .map_err(|reason| FluidError::Solve {
+                step,
+                time: t_new,
+                field: "energy",
+                reason,
+            })?;
         let mut sol = rhs.clone();
         lu.solve_in_place(&mut sol);
         // One step of iterative refinement: the penalty rows are 1/eps
@@ -1295,6 +1311,7 @@ impl FluidSolver {
         lu.solve_in_place(&mut delta);
         sol.iter_mut().zip(&delta).for_each(|(x, d)| *x += d);
         let rhs = sol;
+        self.retired_energy_lu.put(lu);
         if rhs.iter().any(|v| !v.is_finite()) {
             return Err(FluidError::Diverged {
                 step,

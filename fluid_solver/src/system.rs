@@ -3,6 +3,8 @@
 //! arrays assembled on the node-graph pattern, so a new numeric matrix is
 //! one pass over the values and the symbolic LU is computed once.
 
+use std::sync::{Arc, Mutex};
+
 use faer::sparse::SymbolicSparseColMat;
 use tfsi_mesh::lu::{LuAnalysis, LuFactors};
 
@@ -63,6 +65,36 @@ pub struct ReducedSystem {
 /// The numeric factorisation of the current matrix.
 pub struct Factored {
     lu: LuFactors,
+}
+
+/// Factors no longer used, kept for their storage: the next factorisation
+/// of the system writes into it ([`LuAnalysis::factor_reusing`]) instead of
+/// into fresh pages that the kernel maps and zeroes on first touch (a
+/// tenth of the fluid's time at 4.6e5 momentum unknowns). Behind a mutex
+/// because the solves borrow the solver immutably.
+#[derive(Default)]
+pub struct RetiredFactors(Mutex<Option<Factored>>);
+
+impl RetiredFactors {
+    fn slot(&self) -> std::sync::MutexGuard<'_, Option<Factored>> {
+        // A panic elsewhere cannot leave the slot half-written.
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    pub fn take(&self) -> Option<Factored> {
+        self.slot().take()
+    }
+
+    pub fn put(&self, factors: Factored) {
+        *self.slot() = Some(factors);
+    }
+
+    /// Keep the storage of `factors` if nothing else refers to them.
+    pub fn retire(&self, factors: Arc<Factored>) {
+        if let Ok(factors) = Arc::try_unwrap(factors) {
+            self.put(factors);
+        }
+    }
 }
 
 impl ReducedSystem {
@@ -184,10 +216,11 @@ impl ReducedSystem {
         r
     }
 
-    /// Numeric LU of the current values (the symbolic analysis is reused).
-    pub fn factor(&self, values: &[f64]) -> Result<Factored, String> {
+    /// Numeric LU of the current values (the symbolic analysis is reused),
+    /// in the storage of `retired` factors if given.
+    pub fn factor(&self, values: &[f64], retired: Option<Factored>) -> Result<Factored, String> {
         self.analysis
-            .factor(values)
+            .factor_reusing(values, retired.map(|f| f.lu))
             .map(|lu| Factored { lu })
             .map_err(|e| e.to_string())
     }

@@ -202,6 +202,20 @@ impl LuAnalysis {
     /// LU with partial pivoting of the matrix with this pattern and
     /// `values` (in the pattern's order).
     pub fn factor(&self, values: &[f64]) -> Result<LuFactors, MeshError> {
+        self.factor_reusing(values, None)
+    }
+
+    /// As [`LuAnalysis::factor`], into the storage of `retired`: factors no
+    /// longer needed (of this pattern or another). Fresh factors are new
+    /// pages that the kernel maps and zeroes on first touch, a page fault
+    /// per 4 KB; at 4.6e5 unknowns (5 GB of factors) that was a tenth of the
+    /// fluid's time. The values are the same either way: every supernode's
+    /// block is cleared before it is assembled.
+    pub fn factor_reusing(
+        &self,
+        values: &[f64],
+        retired: Option<LuFactors>,
+    ) -> Result<LuFactors, MeshError> {
         if values.len() != self.transpose_position.len() {
             return Err(MeshError::Solve(format!(
                 "LU factorisation: {} values for a pattern of {} entries",
@@ -215,12 +229,21 @@ impl LuAnalysis {
         }
         let a = SparseColMatRef::new(self.pattern.as_ref(), values);
         let at = SparseColMatRef::new(self.transpose.as_ref(), &t_values);
-        let mut factors = LuFactors {
-            lu: SupernodalLu::new(),
-            row_perm_fwd: vec![0; self.dim()],
-            row_perm_inv: vec![0; self.dim()],
-            col_perm_fwd: self.col_perm_fwd.clone(),
-            col_perm_inv: self.col_perm_inv.clone(),
+        let mut factors = match retired {
+            Some(mut f) => {
+                f.row_perm_fwd.resize(self.dim(), 0);
+                f.row_perm_inv.resize(self.dim(), 0);
+                f.col_perm_fwd.clone_from(&self.col_perm_fwd);
+                f.col_perm_inv.clone_from(&self.col_perm_inv);
+                f
+            }
+            None => LuFactors {
+                lu: SupernodalLu::new(),
+                row_perm_fwd: vec![0; self.dim()],
+                row_perm_inv: vec![0; self.dim()],
+                col_perm_fwd: self.col_perm_fwd.clone(),
+                col_perm_inv: self.col_perm_inv.clone(),
+            },
         };
         let mut mem = workspace(
             factorize_supernodal_numeric_lu_scratch::<usize, f64>(

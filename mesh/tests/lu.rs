@@ -114,6 +114,35 @@ fn refactorising_new_values_on_the_same_pattern_uses_them() {
 }
 
 #[test]
+fn factors_in_retired_storage_are_bitwise_the_fresh_ones() {
+    // Storage from a smaller and from a larger system, and from the same
+    // pattern with other values: every supernode block is cleared before
+    // it is assembled, so nothing of the old factors may leak in.
+    let a = saddle_point(9, 8);
+    let analysis = LuAnalysis::new(a.symbolic().to_owned().unwrap()).unwrap();
+    let values: Vec<f64> = a.val().iter().map(|v| 1.5 * v).collect();
+    let b: Vec<f64> = (0..a.nrows()).map(|k| (k % 7) as f64 - 3.0).collect();
+    let mut fresh = b.clone();
+    analysis.factor(&values).unwrap().solve_in_place(&mut fresh);
+    for other in [saddle_point(4, 4), saddle_point(12, 11), a.clone()] {
+        let other_analysis = LuAnalysis::new(other.symbolic().to_owned().unwrap()).unwrap();
+        let retired = other_analysis.factor(other.val()).unwrap();
+        let factors = analysis.factor_reusing(&values, Some(retired)).unwrap();
+        assert_eq!(factors.dim(), a.nrows());
+        let mut x = b.clone();
+        factors.solve_in_place(&mut x);
+        assert!(
+            x.iter()
+                .zip(&fresh)
+                .all(|(u, v)| u.to_bits() == v.to_bits()),
+            "storage of a {} x {} system changed the solution",
+            other.nrows(),
+            other.ncols()
+        );
+    }
+}
+
+#[test]
 fn wrong_sizes_are_errors_not_panics() {
     let a = saddle_point(4, 4);
     let analysis = LuAnalysis::new(a.symbolic().to_owned().unwrap()).unwrap();
