@@ -586,17 +586,15 @@ impl FluidSolver {
     /// Remember the current state (t_n) so a step can be solved again.
     pub fn checkpoint(&mut self) {
         self.saved = Some(self.state.clone());
-        if let Some(old) = std::mem::replace(&mut self.saved_lu, self.momentum_lu.clone()) {
-            self.retired_momentum_lu.retire(old);
-        }
+        let old = std::mem::replace(&mut self.saved_lu, self.momentum_lu.clone());
+        self.retired_momentum_lu.retire(old);
     }
 
     /// Go back to the last checkpoint.
     pub fn restore(&mut self) -> Result<(), FluidError> {
         self.state = self.saved.clone().ok_or(FluidError::NoCheckpoint)?;
-        if let Some(old) = std::mem::replace(&mut self.momentum_lu, self.saved_lu.clone()) {
-            self.retired_momentum_lu.retire(old);
-        }
+        let old = std::mem::replace(&mut self.momentum_lu, self.saved_lu.clone());
+        self.retired_momentum_lu.retire(old);
         self.refresh_outputs();
         Ok(())
     }
@@ -841,9 +839,7 @@ impl FluidSolver {
         // change), so most steps need no new factorisation.
         let mut lu = self.momentum_lu.take();
         if !self.config.solver.reuse_factorisation {
-            if let Some(old) = lu.take() {
-                self.retired_momentum_lu.retire(old);
-            }
+            self.retired_momentum_lu.retire(lu.take());
         }
         let solved = self.solve_momentum(
             step,

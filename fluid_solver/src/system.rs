@@ -90,8 +90,8 @@ impl RetiredFactors {
     }
 
     /// Keep the storage of `factors` if nothing else refers to them.
-    pub fn retire(&self, factors: Arc<Factored>) {
-        if let Ok(factors) = Arc::try_unwrap(factors) {
+    pub fn retire(&self, factors: Option<Arc<Factored>>) {
+        if let Some(factors) = factors.and_then(|f| Arc::try_unwrap(f).ok()) {
             self.put(factors);
         }
     }
@@ -251,7 +251,7 @@ impl Factored {
 /// momentum matrix has ~1e7 entries over ~5e5 columns, and building them
 /// all before reducing them was a large part of the set-up (memory written
 /// twice, page faults).
-pub trait Columns: Sync {
+pub trait Columns {
     fn n_columns(&self) -> usize;
     /// The number of entries (to reserve the arrays once).
     fn n_entries(&self) -> usize;
@@ -331,7 +331,7 @@ impl Columns for MomentumColumns<'_> {
 }
 
 /// The mesh node of each momentum-continuity unknown (the order of
-/// `momentum_columns`).
+/// [`MomentumColumns`]).
 pub fn momentum_nodes(space: &Space) -> Vec<usize> {
     let n = space.n_dofs;
     let mut node: Vec<usize> = (0..n).chain(0..n).collect();

@@ -238,20 +238,16 @@ impl Mesh {
             }
         }
         keyed.sort_unstable_by_key(|&(key, _, _)| key);
-        let mut boundary: Vec<(CellKind, Vec<usize>)> = Vec::new();
-        let mut i = 0;
-        while i < keyed.len() {
-            let mut j = i + 1;
-            while j < keyed.len() && keyed[j].0 == keyed[i].0 {
-                j += 1;
-            }
-            if j == i + 1 {
-                let (_, c, fi) = keyed[i];
-                let (kind, nodes) = cells[c as usize];
-                boundary.push((kind.facet_kind(), facet_nodes(kind, nodes, fi as usize)));
-            }
-            i = j;
-        }
+        let mut boundary: Vec<(CellKind, Vec<usize>)> = keyed
+            .chunk_by(|a, b| a.0 == b.0)
+            .filter_map(|same| match same {
+                &[(_, c, fi)] => {
+                    let (kind, nodes) = cells[c as usize];
+                    Some((kind.facet_kind(), facet_nodes(kind, nodes, fi as usize)))
+                }
+                _ => None,
+            })
+            .collect();
         boundary.sort_by(|a, b| a.1.cmp(&b.1));
         let mut blocks: Vec<CellBlock> = Vec::new();
         for (kind, nodes) in boundary {

@@ -77,8 +77,8 @@ impl Triplets {
         }
     }
 
-    pub fn to_csr(&self) -> Csr {
-        csr_from_triplets(self.nrows, self.ncols, &mut self.entries.clone())
+    pub fn into_csr(mut self) -> Csr {
+        csr_from_triplets(self.nrows, self.ncols, &mut self.entries)
             .expect("triplet indices are checked on insertion by the assemblers")
     }
 
@@ -519,7 +519,7 @@ mod tests {
         for e in 0..n {
             t.add_block(&[e, e + 1], &[e, e + 1], &[1.0, -1.0, -1.0, 1.0]);
         }
-        t.to_csr()
+        t.into_csr()
     }
 
     #[test]
@@ -562,7 +562,7 @@ mod tests {
                 out.push(Triplet::new(r, c, v));
             }
         });
-        let a = t.to_csr();
+        let a = t.into_csr();
         let x: Vec<f64> = (0..=n).map(|i| (i as f64).sin()).collect();
         let mut y = vec![0.0; n + 1];
         let mut yt = vec![0.0; n + 1];
@@ -599,7 +599,7 @@ mod tests {
             t.push(i, j, 0.7);
             t.push(j, i, 0.7);
         }
-        let a = t.to_csr();
+        let a = t.into_csr();
         let x: Vec<f64> = (0..2 * n).map(|i| (0.3 * i as f64).cos() + 0.1).collect();
         let mut b = vec![0.0; 2 * n];
         csr_mul(&a, &x, &mut b);
@@ -618,7 +618,7 @@ mod tests {
         let mut t = Triplets::new(2, 2);
         t.push(0, 1, 1.0);
         t.push(1, 0, 1.0);
-        let a = t.to_csr();
+        let a = t.into_csr();
         assert!(Factorization::ldlt(&DofPartition::new(2, &[]).split(&a).0).is_err());
         let sys = ConstrainedSystem::symmetric_indefinite(&a, DofPartition::new(2, &[])).unwrap();
         assert_eq!(sys.kind(), FactorKind::Lu);
