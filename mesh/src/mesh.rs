@@ -198,20 +198,24 @@ impl Mesh {
                 )));
             }
         }
-        let mut coords = Vec::new();
-        for (c, kind, nodes, _) in self.iter_cells() {
-            self.gather(nodes, &mut coords);
-            let min_det = crate::fe::min_jacobian_at_nodes(kind, &coords);
-            let scale = crate::fe::cell_size(&coords).powi(self.dim as i32);
-            if !(min_det > 1e-12 * scale) {
-                return Err(MeshError::BadElement {
+        // Cells are independent (a fine fluid mesh has ~1e5-1e6): in
+        // parallel, reporting the first bad one.
+        use rayon::prelude::*;
+        let cells: Vec<(usize, CellKind, &[usize], i32)> = self.iter_cells().collect();
+        let bad = cells
+            .par_iter()
+            .with_min_len(1024)
+            .find_map_first(|&(c, kind, nodes, _)| {
+                let coords: Vec<[f64; 3]> = nodes.iter().map(|&n| self.points[n]).collect();
+                let min_det = crate::fe::min_jacobian_at_nodes(kind, &coords);
+                let scale = crate::fe::cell_size(&coords).powi(self.dim as i32);
+                (!(min_det > 1e-12 * scale)).then_some(MeshError::BadElement {
                     cell: c,
                     kind: kind.name(),
                     jacobian: min_det,
-                });
-            }
-        }
-        Ok(())
+                })
+            });
+        bad.map_or(Ok(()), Err)
     }
 
     /// Build boundary facets from the cells: every facet that belongs to one

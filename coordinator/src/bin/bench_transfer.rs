@@ -7,8 +7,10 @@
 //! fluid's size, rotated so nothing matches (triangles in 2D, tetrahedra in
 //! 3D). Prints the setup time (fluid index + basis integrals + first
 //! operator), then the time of a rebuild after a displacement (operator
-//! only), the pair counts, and pairs per second of the rebuild. Threads:
-//! set RAYON_NUM_THREADS.
+//! only), of one coupling iteration's forward (velocity + temperature) and
+//! backward (force + heat) transfers, the pair counts, and pairs per second
+//! of the rebuild. Threads: set RAYON_NUM_THREADS; RUST_LOG=debug shows the
+//! parts of the build.
 
 use std::time::Instant;
 
@@ -23,6 +25,14 @@ fn main() {
 }
 
 fn run() -> Result<(), Box<dyn std::error::Error>> {
+    // RUST_LOG=debug shows where the transfer's build goes.
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let usage = "usage: bench_transfer <2|3> <fluid cells per side> [p1|q1|p0] [lumped|consistent]";
     let dim: usize = args.first().ok_or(usage)?.parse()?;
@@ -92,11 +102,29 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let t1 = Instant::now();
     t.update(&d)?;
     let rebuild = t1.elapsed().as_secs_f64();
+    // One coupling iteration's use of the operator: a velocity and a
+    // temperature forward, a force and a heat backward.
+    let velocity: Vec<f64> = (0..solid.n_points() * dim)
+        .map(|i| ((i % 13) as f64 / 13.0) - 0.5)
+        .collect();
+    let temperature: Vec<f64> = (0..solid.n_points())
+        .map(|i| 300.0 + (i % 11) as f64)
+        .collect();
+    let t2 = Instant::now();
+    let u_target = t.forward(&velocity, dim)?;
+    let t_target = t.forward(&temperature, 1)?;
+    let forward = t2.elapsed().as_secs_f64();
+    let t3 = Instant::now();
+    let force = t.backward(&u_target, dim)?;
+    let heat = t.backward(&t_target, 1)?;
+    let backward = t3.elapsed().as_secs_f64();
+    std::hint::black_box((force, heat));
     let st = t.stats();
     let area: f64 = t.weight().iter().sum();
     println!(
         "dim={dim} space={space} mode={mode:?} threads={threads} fluid_cells={} solid_cells={} \
-         setup_s={setup:.3} rebuild_s={rebuild:.3} assembly_s={:.3} candidate_pairs={} \
+         setup_s={setup:.3} rebuild_s={rebuild:.3} forward_s={forward:.4} backward_s={backward:.4} \
+         assembly_s={:.3} candidate_pairs={} \
          intersecting_pairs={} pieces={} qpoints={} nnz={} pairs_per_s={:.3e} overlap={area:.6}",
         fluid.n_cells(),
         solid.n_cells(),

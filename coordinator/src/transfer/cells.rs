@@ -9,6 +9,8 @@ use tfsi_mesh::geometry::{
 };
 use tfsi_mesh::{CellKind, Mesh};
 
+use rayon::prelude::*;
+
 use super::TransferError;
 
 /// Extra quadrature degree for cells whose reference map is not affine:
@@ -59,6 +61,64 @@ pub(crate) struct CellSet {
     /// Polynomial degree of the basis on the intersection pieces (total
     /// degree, plus `NON_AFFINE_MARGIN` when the map is not affine).
     pub degree: Vec<usize>,
+}
+
+/// One mesh cell's part of a [`CellSet`], computed on its own.
+struct PreparedCell {
+    map: Option<InverseMap>,
+    degree: usize,
+    bbox: Aabb,
+    shape: PreparedShape,
+}
+
+enum PreparedShape {
+    Polygon(Vec<Point2>),
+    Polyhedron(ConvexPolyhedron),
+}
+
+impl PreparedCell {
+    fn new(
+        mesh: &Mesh,
+        c: usize,
+        kind: CellKind,
+        nodes: &[usize],
+        nodal: bool,
+        label: &str,
+    ) -> Result<PreparedCell, TransferError> {
+        let dim = mesh.dim;
+        let coords: Vec<[f64; 3]> = nodes.iter().map(|&n| mesh.points[n]).collect();
+        let geo = kind.linear();
+        let nv = kind.n_vertices();
+        let (map, degree) = if nodal {
+            // Straight-sided geometry: the map of the vertices, consistent
+            // with the polygon/polyhedron that the clipping sees.
+            let map = InverseMap::new(geo, &coords[..nv]).ok_or_else(|| TransferError::Cell {
+                participant: label.to_string(),
+                cell: c,
+                reason: format!("{} cell has a singular reference map", kind.name()),
+            })?;
+            let total = if kind.is_simplex() {
+                kind.degree()
+            } else {
+                dim * kind.degree()
+            };
+            let margin = NON_AFFINE_MARGIN * usize::from(matches!(map, InverseMap::Newton { .. }));
+            (Some(map), total + margin)
+        } else {
+            (None, 0)
+        };
+        let shape = if dim == 2 {
+            PreparedShape::Polygon(coords[..nv].iter().map(|p| [p[0], p[1]]).collect())
+        } else {
+            PreparedShape::Polyhedron(ConvexPolyhedron::from_cell(geo, &coords))
+        };
+        Ok(PreparedCell {
+            map,
+            degree,
+            bbox: Aabb::from_points(&coords[..nv]),
+            shape,
+        })
+    }
 }
 
 impl CellSet {
@@ -127,45 +187,33 @@ impl CellSet {
         })?;
         let dim = mesh.dim;
         let n = mesh.n_cells();
+        // Each cell's map, box and shape are independent of the others: in
+        // parallel (the coupling mesh of a fine fluid has ~1e5-1e6 cells and
+        // the coordinator builds this before the first exchange), then
+        // appended in cell order.
+        let cells: Vec<(usize, CellKind, &[usize], i32)> = mesh.iter_cells().collect();
+        let prepared: Vec<Result<PreparedCell, TransferError>> = cells
+            .par_iter()
+            .with_min_len(256)
+            .map(|&(c, kind, nodes, _)| PreparedCell::new(mesh, c, kind, nodes, nodal, label))
+            .collect();
         let mut set = CellSet::empty(label, dim, if nodal { mesh.n_points() } else { n });
-        let mut coords = Vec::new();
-        for (c, kind, nodes, _) in mesh.iter_cells() {
-            mesh.gather(nodes, &mut coords);
-            let geo = kind.linear();
-            let nv = kind.n_vertices();
+        for (cell, &(c, kind, nodes, _)) in prepared.into_iter().zip(&cells) {
+            let cell = cell?;
             if nodal {
                 set.basis.push(Basis::Lagrange(kind));
                 set.dofs.extend_from_slice(nodes);
-                // Straight-sided geometry: the map of the vertices, consistent
-                // with the polygon/polyhedron that the clipping sees.
-                let map =
-                    InverseMap::new(geo, &coords[..nv]).ok_or_else(|| TransferError::Cell {
-                        participant: label.to_string(),
-                        cell: c,
-                        reason: format!("{} cell has a singular reference map", kind.name()),
-                    })?;
-                let total = if kind.is_simplex() {
-                    kind.degree()
-                } else {
-                    dim * kind.degree()
-                };
-                let margin =
-                    NON_AFFINE_MARGIN * usize::from(matches!(map, InverseMap::Newton { .. }));
-                set.degree.push(total + margin);
-                set.maps.push(Some(map));
             } else {
                 set.basis.push(Basis::Constant);
                 set.dofs.push(c);
-                set.degree.push(0);
-                set.maps.push(None);
             }
+            set.degree.push(cell.degree);
+            set.maps.push(cell.map);
             set.dof_start.push(set.dofs.len());
-            set.boxes.push(Aabb::from_points(&coords[..nv]));
-            if dim == 2 {
-                let poly: Vec<Point2> = coords[..nv].iter().map(|p| [p[0], p[1]]).collect();
-                set.push_polygon(&poly);
-            } else {
-                set.push_polyhedron(&ConvexPolyhedron::from_cell(geo, &coords));
+            set.boxes.push(cell.bbox);
+            match cell.shape {
+                PreparedShape::Polygon(poly) => set.push_polygon(&poly),
+                PreparedShape::Polyhedron(p) => set.push_polyhedron(&p),
             }
         }
         Ok(set)

@@ -242,6 +242,7 @@ impl Transfer {
                 options.consistent_min_coverage
             )));
         }
+        let started = std::time::Instant::now();
         let label = options.fluid_label.as_str();
         let fluid_set = match (fluid, options.fluid_space) {
             (FluidDomain::Mesh(m), FluidSpace::Nodal) => {
@@ -283,9 +284,20 @@ impl Transfer {
                 solid: solid.dim,
             });
         }
-        let fluid_tree = BoxTree::new(&fluid_set.boxes);
-        let (fluid_integral, fluid_square_integral) = assemble::basis_integrals(&fluid_set)?;
-        let solid_set = CellSet::from_mesh(solid, true, &options.solid_label)?;
+        let fluid_seconds = started.elapsed().as_secs_f64();
+        // The box tree (serial) beside the integrals and the solid's cells.
+        let (fluid_tree, (integrals, solid_set)) = rayon::join(
+            || BoxTree::new(&fluid_set.boxes),
+            || {
+                rayon::join(
+                    || assemble::basis_integrals(&fluid_set),
+                    || CellSet::from_mesh(solid, true, &options.solid_label),
+                )
+            },
+        );
+        let (fluid_integral, fluid_square_integral) = integrals?;
+        let solid_set = solid_set?;
+        let index_seconds = started.elapsed().as_secs_f64() - fluid_seconds;
         let op = build_operator(
             &fluid_set,
             &fluid_tree,
@@ -293,6 +305,13 @@ impl Transfer {
             (&fluid_integral, &fluid_square_integral),
             &options,
         )?;
+        tracing::debug!(
+            "transfer built in {:.3} s: fluid cells {fluid_seconds:.3} s, box tree + basis \
+             integrals + solid cells {index_seconds:.3} s, operator {:.3} s (assembly {:.3} s)",
+            started.elapsed().as_secs_f64(),
+            started.elapsed().as_secs_f64() - fluid_seconds - index_seconds,
+            op.stats.seconds
+        );
         Ok(Transfer {
             displacement: vec![0.0; solid.n_points() * solid.dim],
             solid_reference: solid.clone(),
@@ -427,34 +446,46 @@ impl Transfer {
             components,
         )?;
         let nf = self.fluid.n_dofs;
-        let mut out = vec![0.0; nf * components];
+        // B u per component, one after the other.
+        let mut bu = vec![0.0; nf * components];
         let mut us = vec![0.0; ns];
-        let mut bu = vec![0.0; nf];
-        for c in 0..components {
+        for (c, bu) in bu.chunks_exact_mut(nf).enumerate() {
             for j in 0..ns {
                 us[j] = solid_values[j * components + c];
             }
-            csr_mul(&self.op.b, &us, &mut bu);
-            let lumped: Vec<f64> = bu
-                .iter()
-                .zip(&self.op.weight)
-                .map(|(&b, &w)| if w > 0.0 { b / w } else { 0.0 })
-                .collect();
-            let values = match (&self.op.consistent, mode) {
-                (Some(sys), ForwardMode::Consistent) => {
-                    // Restricted projection: left-out dofs do not enter the
-                    // system (g = 0), then take their lumped value.
-                    let g = vec![0.0; sys.partition.fixed.len()];
-                    let mut v = sys.solve(&bu, &g);
-                    for &d in &sys.partition.fixed {
-                        v[d] = lumped[d];
+            csr_mul(&self.op.b, &us, bu);
+        }
+        let lumped = |c: usize, i: usize| {
+            let w = self.op.weight[i];
+            if w > 0.0 {
+                bu[c * nf + i] / w
+            } else {
+                0.0
+            }
+        };
+        let mut out = vec![0.0; nf * components];
+        match (&self.op.consistent, mode) {
+            (Some(sys), ForwardMode::Consistent) => {
+                // Restricted projection: left-out dofs do not enter the
+                // system (g = 0), then take their lumped value. All
+                // components in one solve (one pass over the factor).
+                let g = vec![0.0; sys.partition.fixed.len() * components];
+                let v = sys.solve_columns(&bu, &g, components);
+                for c in 0..components {
+                    for i in 0..nf {
+                        out[i * components + c] = v[c * nf + i];
                     }
-                    v
+                    for &d in &sys.partition.fixed {
+                        out[d * components + c] = lumped(c, d);
+                    }
                 }
-                _ => lumped,
-            };
-            for i in 0..nf {
-                out[i * components + c] = values[i];
+            }
+            _ => {
+                for c in 0..components {
+                    for i in 0..nf {
+                        out[i * components + c] = lumped(c, i);
+                    }
+                }
             }
         }
         Ok(out)
