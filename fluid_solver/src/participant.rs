@@ -50,8 +50,6 @@ pub struct FluidParticipant {
     checkpointed: Option<u64>,
     last_written: Option<u64>,
     last_solve_seconds: f64,
-    /// Own set-up before registering, reported with the registration.
-    setup_seconds: f64,
 }
 
 fn registration(run: &str, name: &str, coupling_mesh: &Mesh) -> Register {
@@ -66,44 +64,101 @@ fn registration(run: &str, name: &str, coupling_mesh: &Mesh) -> Register {
     )
 }
 
-impl FluidParticipant {
+/// The fluid before its solver is built: enough to register (the coupling
+/// mesh), so that the solver's set-up (symbolic LU analyses, constant
+/// matrices) and its first output run while the coordinator builds the
+/// transfer ([`tfsi_protocol::serve_staged`]).
+pub struct FluidSetup {
+    cfg: RunConfig,
+    mesh: Mesh,
+    /// The Quad9/Tri6 mesh the solver puts its velocity nodes on.
+    velocity_nodes: Mesh,
+    coupling_mesh: Mesh,
+    output_dir: PathBuf,
+    run: String,
+    name: String,
+    /// Own set-up before registering (config, mesh), reported with it.
+    seconds: f64,
+}
+
+impl FluidSetup {
     /// `path`: a standalone-style fluid config (`[run]`, `[mesh]`, `[fluid]`)
     /// written by the coordinator; output goes to `output_dir/fluid.pvd`.
-    /// Everything is set up before it returns: registering first and
-    /// setting up while the coordinator builds the transfer was measured
-    /// slower on two cores (docs/performance.md, "Coupling overhead").
     pub fn new(path: &Path, output_dir: &Path, run: &str, name: &str) -> Result<Self, FluidError> {
         let started = std::time::Instant::now();
         let cfg = RunConfig::from_file(path)?;
         let base = path.parent().unwrap_or(Path::new("."));
         let mesh = cfg.mesh.load(base)?;
-        let mut solver = FluidSolver::new(cfg.fluid.clone(), &mesh)?;
-        solver.set_time(cfg.run.start_time);
-        let coupling_mesh = solver.velocity_nodes().refine_quadratic()?;
-        tracing::info!(
-            "fluid participant `{name}`: {} cells, {} velocity/temperature nodes",
-            mesh.n_cells(),
-            solver.n_nodes()
-        );
-        let pvd: PathBuf = output_dir.join("fluid.pvd");
-        let mut writer = PvdWriter::new(&pvd)?;
-        solver.write_output(&mut writer)?;
-        let setup_seconds = started.elapsed().as_secs_f64();
-        tracing::info!("fluid set-up: {setup_seconds:.3} s (config, mesh, solver, first output)");
-        Ok(FluidParticipant {
-            solver,
+        // What `FluidSolver::new` builds its space on; `build` checks that
+        // the solver's nodes are these, so the coupling sees the same mesh.
+        let velocity_nodes = mesh.to_quadratic()?;
+        let coupling_mesh = velocity_nodes.refine_quadratic()?;
+        Ok(FluidSetup {
+            cfg,
+            mesh,
+            velocity_nodes,
             coupling_mesh,
-            writer,
+            output_dir: output_dir.to_path_buf(),
             run: run.to_string(),
             name: name.to_string(),
-            write_every: cfg.run.write_every,
-            checkpointed: None,
-            last_written: Some(0),
-            last_solve_seconds: 0.0,
-            setup_seconds,
+            seconds: started.elapsed().as_secs_f64(),
         })
     }
 
+    /// Build the solver and write the initial output.
+    pub fn build(self) -> Result<FluidParticipant, FluidError> {
+        let started = std::time::Instant::now();
+        let mut solver = FluidSolver::new(self.cfg.fluid.clone(), &self.mesh)?;
+        if solver.velocity_nodes() != &self.velocity_nodes {
+            return Err(FluidError::UnsupportedMesh(
+                "the solver's velocity nodes differ from the second-order mesh the fluid \
+                 registered with"
+                    .into(),
+            ));
+        }
+        solver.set_time(self.cfg.run.start_time);
+        tracing::info!(
+            "fluid participant `{}`: {} cells, {} velocity/temperature nodes",
+            self.name,
+            self.mesh.n_cells(),
+            solver.n_nodes()
+        );
+        let pvd: PathBuf = self.output_dir.join("fluid.pvd");
+        let mut writer = PvdWriter::new(&pvd)?;
+        solver.write_output(&mut writer)?;
+        tracing::info!(
+            "fluid set-up: {:.3} s before registering (config, mesh), {:.3} s after \
+             (solver, first output)",
+            self.seconds,
+            started.elapsed().as_secs_f64()
+        );
+        Ok(FluidParticipant {
+            solver,
+            coupling_mesh: self.coupling_mesh,
+            writer,
+            run: self.run,
+            name: self.name,
+            write_every: self.cfg.run.write_every,
+            checkpointed: None,
+            last_written: Some(0),
+            last_solve_seconds: 0.0,
+        })
+    }
+}
+
+impl tfsi_protocol::Setup for FluidSetup {
+    type Participant = FluidParticipant;
+
+    fn registration(&self) -> Register {
+        registration(&self.run, &self.name, &self.coupling_mesh).with_setup_seconds(self.seconds)
+    }
+
+    fn build(self) -> Result<FluidParticipant, String> {
+        FluidSetup::build(self).map_err(|e| e.to_string())
+    }
+}
+
+impl FluidParticipant {
     fn advance_inner(&mut self, req: &AdvanceRequest) -> Result<Vec<FieldData>, String> {
         let n = self.solver.n_nodes();
         let field = |name: &str, components: usize| {
@@ -166,7 +221,6 @@ impl FluidParticipant {
 impl Participant for FluidParticipant {
     fn registration(&self) -> Register {
         registration(&self.run, &self.name, &self.coupling_mesh)
-            .with_setup_seconds(self.setup_seconds)
     }
 
     fn advance(&mut self, req: &AdvanceRequest) -> Result<Vec<FieldData>, String> {

@@ -331,8 +331,7 @@ impl FluidSolver {
         }
         // The two symbolic LU analyses (their fill-reducing orderings are
         // most of the set-up) and the constant matrices do not depend on
-        // each other: run them side by side. Nothing else runs on the cores
-        // while the fluid sets up, before it registers.
+        // each other: run them side by side.
         let analysis_started = Instant::now();
         let (momentum, (energy, constant)) = rayon::join(
             || {

@@ -90,6 +90,32 @@ fn an_unknown_config_key_is_named() {
     assert!(err.contains("conductivty"), "{err}");
 }
 
+#[test]
+fn a_fluid_whose_set_up_fails_after_registering_is_named_with_the_cause() {
+    // The built-in fluid registers with its mesh before it builds its solver
+    // (so that set-up runs beside the transfer build); a boundary condition
+    // on a boundary the mesh lacks fails in that deferred set-up.
+    let text = case("two_blocks").replace("[fluid.boundary.right]", "[fluid.boundary.rigth]");
+    let started = Instant::now();
+    let (out, dir) = up("bad-fluid-boundary", &text);
+    let err = stderr(&out);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        started.elapsed() < Duration::from_secs(30),
+        "took {:?}",
+        started.elapsed()
+    );
+    assert!(
+        err.contains("fluid") && err.contains("set-up failed"),
+        "{err}"
+    );
+    assert!(
+        err.contains("boundary `rigth` is not a boundary of the mesh"),
+        "{err}"
+    );
+    assert!(dir.join("logs").join("fluid.log").exists());
+}
+
 /// Start `coordinator up` on a transient two-block case with many small
 /// steps (far more than a test waits for), stderr piped; returns the child
 /// and its run directory.

@@ -23,9 +23,11 @@
 //!   `commit` (participants writing output), record and rest; then finish
 //!   and exit;
 //! - the overhead without the participants' own set-up and output: minus
-//!   the longer of the two set-ups (before + after registering, as each
-//!   reports it; they run at the same time) and the output seconds they
-//!   report for commits and finish.
+//!   the set-up the coordinator waited for (the longer of the two set-ups
+//!   before registering, which run at the same time, plus how long the
+//!   first advances waited for the set-up after registering; the rest of
+//!   that set-up ran beside the transfer build and cost the run nothing)
+//!   and the output seconds they report for commits and finish.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -90,10 +92,11 @@ struct Measured {
 }
 
 impl Measured {
+    /// The participants' set-up on the run's critical path: the registration
+    /// waits for the longer of the two set-ups before registering, the first
+    /// advances for what is left of the set-up after it.
     fn setup(&self) -> f64 {
-        (0..2)
-            .map(|p| self.setup_before[p] + self.setup_after[p])
-            .fold(0.0, f64::max)
+        self.setup_before.iter().copied().fold(0.0, f64::max) + self.setup_wait
     }
     fn own(&self) -> f64 {
         self.wall - self.solve - self.setup() - self.commit_output - self.finish_output
@@ -356,7 +359,7 @@ fn main() -> Result<(), String> {
         pct(m.wall - m.finished),
     );
     println!(
-        "  overhead without the participants' set-up ({:.3} s, the longer of the two) and output ({:.3} s): {:.3} s ({:.1} %); load average {} before, {} after",
+        "  overhead without the participants' set-up ({:.3} s waited for) and output ({:.3} s): {:.3} s ({:.1} %); load average {} before, {} after",
         m.setup(),
         m.commit_output + m.finish_output,
         m.own(),

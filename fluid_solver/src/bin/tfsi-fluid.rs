@@ -96,16 +96,14 @@ fn participant(config: &std::path::Path, output: &std::path::Path) -> Result<(),
     let run = std::env::var(ENV_RUN)
         .map_err(|_| format!("{ENV_RUN} is not set (the coordinator sets it)"))?;
     let name = std::env::var(ENV_PARTICIPANT).unwrap_or_else(|_| "fluid".to_string());
-    // Set up fully before registering: registering first lets the solver's
-    // set-up run while the coordinator builds the transfer, but on two cores
-    // the two then contend and the run got slower (docs/performance.md,
-    // "Coupling overhead").
-    let p = tfsi_fluid::participant::FluidParticipant::new(config, output, &run, &name)
+    // Register with the coupling mesh first: the solver's set-up (its LU
+    // analyses, most of it) then runs while the coordinator builds the
+    // transfer (docs/performance.md, "Coupling overhead", session 7).
+    let setup = tfsi_fluid::participant::FluidSetup::new(config, output, &run, &name)
         .map_err(|e| e.to_string())?;
     let options = tfsi_protocol::ServeOptions::from_env().map_err(|e| e.to_string())?;
     let (summary, solver) =
-        tfsi_protocol::serve_staged(&options, &run, &name, tfsi_protocol::Ready(p))
-            .map_err(|e| e.to_string())?;
+        tfsi_protocol::serve_staged(&options, &run, &name, setup).map_err(|e| e.to_string())?;
     tracing::info!(
         "fluid: finished after {} advances, {} commits",
         summary.advances,
