@@ -377,13 +377,14 @@ impl FluidSolver {
         tracing::debug!(
             "fluid set-up: symbolic LU of momentum {momentum_seconds:.3} s (ordering {:.3} s, \
              structure {:.3} s; {} unknowns, {} entries, fill bound {}) and energy \
-             {energy_seconds:.3} s, constant matrices {constant_seconds:.3} s, side by side in \
-             {:.3} s",
+             {energy_seconds:.3} s (fill bound {}), constant matrices {constant_seconds:.3} s, \
+             side by side in {:.3} s",
             momentum.analysis().ordering_seconds,
             momentum.analysis().structure_seconds,
             momentum.n_free(),
             momentum.nnz(),
             momentum.analysis().fill_bound,
+            energy.analysis().fill_bound,
             analysis_started.elapsed().as_secs_f64()
         );
         let domain_area = space.node_integral.iter().sum();
