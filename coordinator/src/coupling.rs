@@ -231,8 +231,13 @@ impl Coupling<'_> {
                 // Geometry and targets on the fluid dofs.
                 self.transfer.update(&displacement)?;
                 let (u_s, t_s) = y.split_at(dim * n_solid);
-                let u_target = self.transfer.forward(u_s, dim)?;
-                let t_target = self.transfer.forward(t_s, 1)?;
+                // Independent projections (each a triangular solve on the
+                // overlap mass when consistent): side by side.
+                let (u_target, t_target) = rayon::join(
+                    || self.transfer.forward(u_s, dim),
+                    || self.transfer.forward(t_s, 1),
+                );
+                let (u_target, t_target) = (u_target?, t_target?);
                 let weight = self.transfer.weight().to_vec();
                 let chi = self.transfer.chi().to_vec();
                 lap("transfer", &mut timings);

@@ -421,18 +421,8 @@ impl Factorization {
 
     /// Overwrite `rhs` with the solution.
     pub fn solve_in_place(&self, rhs: &mut [f64]) {
-        self.solve_columns_in_place(rhs, 1);
-    }
-
-    /// Overwrite `rhs`, `columns` right-hand sides one after the other
-    /// (column-major), with the solutions: one pass over the factors for
-    /// all of them, which the triangular solves' memory traffic favours.
-    pub fn solve_columns_in_place(&self, rhs: &mut [f64], columns: usize) {
-        if columns == 0 {
-            return;
-        }
-        let n = rhs.len() / columns;
-        let m = MatMut::from_column_major_slice_mut(rhs, n, columns);
+        let n = rhs.len();
+        let m = MatMut::from_column_major_slice_mut(rhs, n, 1);
         match self {
             Factorization::Cholesky(f) => f.solve_in_place(m),
             Factorization::Ldlt(f) => f.solve_in_place(m),
@@ -500,34 +490,20 @@ impl ConstrainedSystem {
     /// Solve with the full right-hand side `b` and the prescribed values `g`
     /// (one per fixed dof, in `partition.fixed` order). Returns the full solution.
     pub fn solve(&self, b: &[f64], g: &[f64]) -> Vec<f64> {
-        self.solve_columns(b, g, 1)
-    }
-
-    /// [`solve`](Self::solve) for `columns` systems at once: `b` holds the
-    /// right-hand sides one after the other (`n_total` each), `g` the
-    /// prescribed values (`fixed.len()` each); so does the result.
-    pub fn solve_columns(&self, b: &[f64], g: &[f64], columns: usize) -> Vec<f64> {
         let p = &self.partition;
-        let (n, nf, nc) = (p.n_total(), p.free.len(), p.fixed.len());
-        let mut rhs = vec![0.0; nf * columns];
-        let mut lift = vec![0.0; nf];
-        for c in 0..columns {
-            let (b, g) = (&b[c * n..(c + 1) * n], &g[c * nc..(c + 1) * nc]);
-            csr_mul(&self.free_fixed, g, &mut lift);
-            for ((r, &d), l) in rhs[c * nf..(c + 1) * nf].iter_mut().zip(&p.free).zip(&lift) {
-                *r = b[d] - l;
-            }
+        let mut rhs: Vec<f64> = p.free.iter().map(|&d| b[d]).collect();
+        let mut lift = vec![0.0; p.free.len()];
+        csr_mul(&self.free_fixed, g, &mut lift);
+        for (r, l) in rhs.iter_mut().zip(&lift) {
+            *r -= l;
         }
-        self.factor.solve_columns_in_place(&mut rhs, columns);
-        let mut x = vec![0.0; n * columns];
-        for c in 0..columns {
-            let x = &mut x[c * n..(c + 1) * n];
-            for (&d, &v) in p.free.iter().zip(&rhs[c * nf..(c + 1) * nf]) {
-                x[d] = v;
-            }
-            for (&d, &v) in p.fixed.iter().zip(&g[c * nc..(c + 1) * nc]) {
-                x[d] = v;
-            }
+        self.factor.solve_in_place(&mut rhs);
+        let mut x = vec![0.0; p.n_total()];
+        for (&d, &v) in p.free.iter().zip(&rhs) {
+            x[d] = v;
+        }
+        for (&d, &v) in p.fixed.iter().zip(g) {
+            x[d] = v;
         }
         x
     }
@@ -556,29 +532,6 @@ mod tests {
             let x = sys.solve(&vec![0.0; n + 1], &[1.0, 3.0]);
             for (i, v) in x.iter().enumerate() {
                 assert!((v - (1.0 + 2.0 * i as f64 / n as f64)).abs() < 1e-12);
-            }
-        }
-    }
-
-    #[test]
-    fn several_right_hand_sides_solve_as_one_each() {
-        // u(0) = a, u(1) = b on a 1D Laplacian: linear, for three (a, b).
-        let n = 12;
-        let a = laplace_1d(n);
-        for kind in [FactorKind::Cholesky, FactorKind::Ldlt, FactorKind::Lu] {
-            let sys =
-                ConstrainedSystem::with_kind(&a, DofPartition::new(n + 1, &[0, n]), kind).unwrap();
-            let ends = [(1.0, 3.0), (-2.0, 0.5), (0.0, 0.0)];
-            let g: Vec<f64> = ends.iter().flat_map(|&(a, b)| [a, b]).collect();
-            let x = sys.solve_columns(&vec![0.0; 3 * (n + 1)], &g, 3);
-            for (c, &(a, b)) in ends.iter().enumerate() {
-                let one = sys.solve(&vec![0.0; n + 1], &[a, b]);
-                for i in 0..=n {
-                    let exact = a + (b - a) * i as f64 / n as f64;
-                    assert!((x[c * (n + 1) + i] - exact).abs() < 1e-12, "{kind:?}");
-                    let d = (x[c * (n + 1) + i] - one[i]).abs();
-                    assert!(d < 1e-14, "{kind:?}: column {c}, node {i} differs by {d:e}");
-                }
             }
         }
     }

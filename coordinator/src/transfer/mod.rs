@@ -41,6 +41,7 @@ mod cells;
 
 use std::fmt;
 
+use rayon::prelude::*;
 use tfsi_mesh::geometry::{BoxTree, ConvexPolyhedron, Point2};
 use tfsi_mesh::sparse::{csr_mul, csr_mul_transpose, ConstrainedSystem, Csr, DofPartition};
 use tfsi_mesh::{CellKind, Mesh, MeshError};
@@ -446,46 +447,35 @@ impl Transfer {
             components,
         )?;
         let nf = self.fluid.n_dofs;
-        // B u per component, one after the other.
-        let mut bu = vec![0.0; nf * components];
-        let mut us = vec![0.0; ns];
-        for (c, bu) in bu.chunks_exact_mut(nf).enumerate() {
-            for j in 0..ns {
-                us[j] = solid_values[j * components + c];
-            }
-            csr_mul(&self.op.b, &us, bu);
-        }
-        let lumped = |c: usize, i: usize| {
-            let w = self.op.weight[i];
-            if w > 0.0 {
-                bu[c * nf + i] / w
-            } else {
-                0.0
+        // The components are independent projections: in parallel.
+        let project = |c: usize| {
+            let us: Vec<f64> = (0..ns).map(|j| solid_values[j * components + c]).collect();
+            let mut bu = vec![0.0; nf];
+            csr_mul(&self.op.b, &us, &mut bu);
+            let lumped: Vec<f64> = bu
+                .iter()
+                .zip(&self.op.weight)
+                .map(|(&b, &w)| if w > 0.0 { b / w } else { 0.0 })
+                .collect();
+            match (&self.op.consistent, mode) {
+                (Some(sys), ForwardMode::Consistent) => {
+                    // Restricted projection: left-out dofs do not enter the
+                    // system (g = 0), then take their lumped value.
+                    let g = vec![0.0; sys.partition.fixed.len()];
+                    let mut v = sys.solve(&bu, &g);
+                    for &d in &sys.partition.fixed {
+                        v[d] = lumped[d];
+                    }
+                    v
+                }
+                _ => lumped,
             }
         };
+        let per_component: Vec<Vec<f64>> = (0..components).into_par_iter().map(project).collect();
         let mut out = vec![0.0; nf * components];
-        match (&self.op.consistent, mode) {
-            (Some(sys), ForwardMode::Consistent) => {
-                // Restricted projection: left-out dofs do not enter the
-                // system (g = 0), then take their lumped value. All
-                // components in one solve (one pass over the factor).
-                let g = vec![0.0; sys.partition.fixed.len() * components];
-                let v = sys.solve_columns(&bu, &g, components);
-                for c in 0..components {
-                    for i in 0..nf {
-                        out[i * components + c] = v[c * nf + i];
-                    }
-                    for &d in &sys.partition.fixed {
-                        out[d * components + c] = lumped(c, d);
-                    }
-                }
-            }
-            _ => {
-                for c in 0..components {
-                    for i in 0..nf {
-                        out[i * components + c] = lumped(c, i);
-                    }
-                }
+        for (c, values) in per_component.iter().enumerate() {
+            for i in 0..nf {
+                out[i * components + c] = values[i];
             }
         }
         Ok(out)
