@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::acceleration::AccelerationConfig;
+use crate::transfer::HeatDistribution;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -90,6 +91,11 @@ pub struct CouplingConfig {
     pub geometry_tolerance: f64,
     #[serde(default)]
     pub transfer: ForwardTransfer,
+    /// fluid -> solid heat: `consistent` (Bᵀ q) or `limited` (per fluid dof
+    /// the same total, only to the nodes the exchange drives towards the
+    /// fluid's temperature; transfer/heat_load.rs).
+    #[serde(default)]
+    pub heat_distribution: HeatDistribution,
     #[serde(default)]
     pub order: SweepOrder,
 }
@@ -117,6 +123,7 @@ impl Default for CouplingConfig {
             penalty_relaxation_time: default_eps(),
             geometry_tolerance: default_geometry_tolerance(),
             transfer: ForwardTransfer::default(),
+            heat_distribution: HeatDistribution::default(),
             order: SweepOrder::default(),
         }
     }

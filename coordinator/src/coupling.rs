@@ -25,7 +25,7 @@ use tfsi_protocol::{AdvanceRequest, AdvanceResponse, FieldData, ParticipantHandl
 
 use crate::acceleration::{scale_floor, AccelerationConfig, Accelerator};
 use crate::record::{FieldResidual, IterationRecord, Recorder, StepRecord, StepsCsv};
-use crate::transfer::{Transfer, TransferError};
+use crate::transfer::{HeatDistribution, Transfer, TransferError};
 
 /// A participant as the loop sees it.
 pub trait Peer {
@@ -93,6 +93,8 @@ pub struct CouplingSettings {
     pub fluid_density: f64,
     /// c_f (J/(kg K))
     pub fluid_specific_heat: f64,
+    /// How the penalty heat is spread over the solid nodes.
+    pub heat_distribution: HeatDistribution,
 }
 
 /// The solid state the loop iterates on.
@@ -317,7 +319,9 @@ impl Coupling<'_> {
                     t + s.dt,
                 )?;
                 let force = self.transfer.backward(&f, dim)?;
-                let heat = self.transfer.backward(&q, 1)?;
+                // The limited distribution weighs by the temperatures the
+                // fluid was driven with (this iterate's) and returned.
+                let heat = self.transfer.heat_load(&q, t_f, t_s, s.heat_distribution)?;
                 lap("transfer", &mut timings);
 
                 let solid_req = AdvanceRequest {

@@ -595,6 +595,7 @@ fn drive(
         penalty_relaxation_time: cfg.coupling.penalty_relaxation_time,
         fluid_density,
         fluid_specific_heat,
+        heat_distribution: cfg.coupling.heat_distribution,
     };
     let bar = progress_bar(settings.n_steps, quiet);
     let mut coupling = Coupling {

@@ -38,6 +38,7 @@
 
 mod assemble;
 mod cells;
+pub mod heat_load;
 
 use std::fmt;
 
@@ -47,6 +48,7 @@ use tfsi_mesh::sparse::{csr_mul, csr_mul_transpose, ConstrainedSystem, Csr, DofP
 use tfsi_mesh::{CellKind, Mesh, MeshError};
 
 use cells::CellSet;
+pub use heat_load::HeatDistribution;
 
 /// The fluid's function space.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

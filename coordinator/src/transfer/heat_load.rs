@@ -1,0 +1,333 @@
+//! How the penalty heat reaches the solid nodes (`[coupling] heat_distribution`).
+//!
+//! The fluid's penalty draws `H_i = weight_i q_i` (W, or W/m in 2D) at fluid
+//! dof i, with `q_i = ρ c (T_i − T̃_i)/ε` driven by the hat average `T̃_i` of
+//! the solid. The consistent load `Q = Bᵀ q` hands node j the share
+//! `B_ij / weight_i` of it whatever node j's own temperature is: a rock node
+//! already colder than the water under a cooling hat is cooled further. At
+//! the coupled fixed point the solid then sees `(ρc/ε) Bᵀ χ (T_f − M⁻¹ B T_s)`,
+//! whose positive off-diagonal entries break the solid's discrete maximum
+//! principle (benchmark 4's cold skin, docs/benchmarks/asperities.md).
+//!
+//! `limited` hands each `H_i` only to the solid nodes of its hat that the
+//! exchange drives towards the fluid's temperature: when the fluid cools the
+//! solid (`q_i < 0`) in proportion to `B_ij max(T_s,j − T_f,i, 0)`, when it
+//! heats (`q_i > 0`) to `B_ij max(T_f,i − T_s,j, 0)`, and back to `B_ij` when
+//! every such weight is zero. Per fluid dof the total is the consistent one
+//! (`Σ_j Q_j = Σ_j (Bᵀ q)_j` to round-off), and a node colder (warmer) than
+//! every fluid temperature of the hats it lies in is never cooled (heated),
+//! so with a lumped heat capacity the coupled fixed point keeps the solid
+//! within the bounds of its old state and the fluid's temperatures. The
+//! distribution depends on T_s: the fixed point sees a nonlinear load.
+
+use serde::Deserialize;
+
+use super::{check_len, Transfer, TransferError};
+use tfsi_mesh::sparse::Csr;
+
+/// How the fluid's penalty heat is distributed over the solid nodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HeatDistribution {
+    /// `Q = Bᵀ q`, like the forces (linear, no maximum principle).
+    #[default]
+    Consistent,
+    /// Per fluid dof the same total, given only to the nodes of its hat that
+    /// are warmer (when cooled) or colder (when heated) than the fluid there.
+    Limited,
+}
+
+/// Heat on the solid nodes from penalty heat densities `q` (W/m³ per fluid
+/// dof), with the limited distribution of the module docs. `fluid_temperature`
+/// per fluid dof, `solid_temperature` per solid node (the iterate the fluid
+/// was driven with).
+pub fn limited_heat_load(
+    b: &Csr,
+    heat_density: &[f64],
+    fluid_temperature: &[f64],
+    solid_temperature: &[f64],
+) -> Result<Vec<f64>, TransferError> {
+    let r = b.as_ref();
+    let (nf, ns) = (r.nrows(), r.ncols());
+    check_len(
+        "penalty heat density",
+        heat_density.len(),
+        nf,
+        "fluid dof",
+        1,
+    )?;
+    check_len(
+        "fluid temperature",
+        fluid_temperature.len(),
+        nf,
+        "fluid dof",
+        1,
+    )?;
+    check_len(
+        "solid temperature",
+        solid_temperature.len(),
+        ns,
+        "solid node",
+        1,
+    )?;
+    let (ptr, idx, val) = (r.symbolic().row_ptr(), r.symbolic().col_idx(), r.val());
+    let mut out = vec![0.0; ns];
+    for i in 0..nf {
+        let q = heat_density[i];
+        if q == 0.0 {
+            continue;
+        }
+        let row = ptr[i]..ptr[i + 1];
+        // The hat's total, as the consistent Bᵀ q gives it (negative entries
+        // of higher-order bases included, so the totals agree).
+        let total: f64 = val[row.clone()].iter().sum::<f64>() * q;
+        let t_f = fluid_temperature[i];
+        let drive = |k: usize| {
+            let gap = if q < 0.0 {
+                solid_temperature[idx[k]] - t_f
+            } else {
+                t_f - solid_temperature[idx[k]]
+            };
+            val[k].max(0.0) * gap.max(0.0)
+        };
+        let sum: f64 = row.clone().map(drive).sum();
+        if sum > 0.0 && sum.is_finite() {
+            for k in row {
+                out[idx[k]] += total * (drive(k) / sum);
+            }
+        } else {
+            // No node of the hat lies on the far side of the fluid's
+            // temperature (or the temperatures are not finite): the
+            // consistent share.
+            for k in row {
+                out[idx[k]] += val[k] * q;
+            }
+        }
+    }
+    Ok(out)
+}
+
+impl Transfer {
+    /// The heat on the solid nodes for penalty heat densities on the fluid
+    /// dofs: [`backward`](Self::backward) for
+    /// [`HeatDistribution::Consistent`], [`limited_heat_load`] otherwise.
+    pub fn heat_load(
+        &self,
+        heat_density: &[f64],
+        fluid_temperature: &[f64],
+        solid_temperature: &[f64],
+        distribution: HeatDistribution,
+    ) -> Result<Vec<f64>, TransferError> {
+        match distribution {
+            HeatDistribution::Consistent => self.backward(heat_density, 1),
+            HeatDistribution::Limited => limited_heat_load(
+                &self.op.b,
+                heat_density,
+                fluid_temperature,
+                solid_temperature,
+            ),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tfsi_mesh::sparse::{csr_mul, csr_mul_transpose, Triplets};
+
+    fn csr(nrows: usize, ncols: usize, entries: &[(usize, usize, f64)]) -> Csr {
+        let mut t = Triplets::new(nrows, ncols);
+        for &(r, c, v) in entries {
+            t.push(r, c, v);
+        }
+        t.into_csr()
+    }
+
+    fn consistent(b: &Csr, q: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; b.ncols()];
+        csr_mul_transpose(b, q, &mut out);
+        out
+    }
+
+    #[test]
+    fn two_nodes_by_hand() {
+        // One fluid dof, weight 1, covering two solid nodes.
+        let b = csr(1, 2, &[(0, 0, 0.25), (0, 1, 0.75)]);
+        // Cooling: 4 W leave, node gaps above 300 K are 10 and 30 K, so the
+        // shares are 0.25*10 : 0.75*30 = 2.5 : 22.5.
+        let q = limited_heat_load(&b, &[-4.0], &[300.0], &[310.0, 330.0]).unwrap();
+        assert!(
+            (q[0] + 0.4).abs() < 1e-14 && (q[1] + 3.6).abs() < 1e-14,
+            "{q:?}"
+        );
+        // The consistent load would be -1, -3.
+        assert_eq!(consistent(&b, &[-4.0]), vec![-1.0, -3.0]);
+        // Heating at 320 K: only node 0 (310 K) is colder than the fluid.
+        let q = limited_heat_load(&b, &[4.0], &[320.0], &[310.0, 330.0]).unwrap();
+        assert_eq!(q, vec![4.0, 0.0]);
+        // Cooling although no node is warmer than the fluid: consistent share.
+        let q = limited_heat_load(&b, &[-4.0], &[340.0], &[310.0, 330.0]).unwrap();
+        assert_eq!(q, vec![-1.0, -3.0]);
+    }
+
+    #[test]
+    fn conserves_each_fluid_dofs_heat() {
+        // Three fluid dofs sharing four solid nodes, one negative entry (a
+        // higher-order basis), mixed signs of q.
+        let b = csr(
+            3,
+            4,
+            &[
+                (0, 0, 0.3),
+                (0, 1, 0.2),
+                (1, 1, 0.1),
+                (1, 2, 0.4),
+                (1, 3, -0.05),
+                (2, 2, 0.15),
+                (2, 3, 0.35),
+            ],
+        );
+        let q = [-7.0e5, 3.0e4, -2.5e5];
+        let t_f = [330.0, 360.0, 340.0];
+        let t_s = [325.0, 371.0, 352.0, 336.0];
+        let limited = limited_heat_load(&b, &q, &t_f, &t_s).unwrap();
+        let total: f64 = limited.iter().sum();
+        let expected: f64 = consistent(&b, &q).iter().sum();
+        // Independently: Σ_i q_i Σ_j B_ij.
+        let by_rows = q[0] * 0.5 + q[1] * 0.45 + q[2] * 0.5;
+        assert!((expected - by_rows).abs() < 1e-9);
+        assert!(
+            (total - by_rows).abs() < 1e-12 * by_rows.abs(),
+            "{total} vs {by_rows}"
+        );
+        // Node 0 (325 K) is colder than fluid dof 0 (330 K), the only hat it
+        // lies in: it is not cooled, where the consistent load cools it.
+        assert_eq!(limited[0], 0.0);
+        assert!(consistent(&b, &q)[0] < 0.0);
+    }
+
+    #[test]
+    fn rejects_wrong_lengths() {
+        let b = csr(1, 2, &[(0, 0, 0.5), (0, 1, 0.5)]);
+        let e = limited_heat_load(&b, &[1.0], &[300.0], &[300.0]).unwrap_err();
+        assert!(e.to_string().contains("solid temperature"), "{e}");
+        let e = limited_heat_load(&b, &[1.0, 2.0], &[300.0], &[300.0, 1.0]).unwrap_err();
+        assert!(e.to_string().contains("penalty heat density"), "{e}");
+    }
+
+    /// A 1-D toy of a rock face under a cooling fluid dof, solved to its
+    /// coupled fixed point. Rock on [0, 4 h_s] (5 nodes, lumped heat
+    /// capacity, conduction), fluid hat w = 1 - x/h on [0, h], h = 2 h_s
+    /// (half of it in the rock), one fluid dof relaxed towards the hat
+    /// average T̃ = (B T_s)/weight by the penalty and fed by 323 K inflow.
+    /// Returns the rock's temperatures after one step, and the fluid's.
+    fn toy_step(distribution: HeatDistribution) -> (Vec<f64>, f64) {
+        let hs = 1e-3; // m
+        let h = 2.0 * hs;
+        let n = 5;
+        // B_0j = ∫_0^h w v_j dx, exact by Simpson per solid cell (products of
+        // linear functions are quadratic).
+        let w = |x: f64| (1.0 - x / h).max(0.0);
+        let mut bj = vec![0.0; n];
+        for c in 0..2 {
+            let (a, e) = (c as f64 * hs, (c + 1) as f64 * hs);
+            let m = 0.5 * (a + e);
+            let va = |x: f64| (e - x) / hs; // node c
+            let vb = |x: f64| (x - a) / hs; // node c + 1
+            let simpson = |f: &dyn Fn(f64) -> f64| hs / 6.0 * (f(a) + 4.0 * f(m) + f(e));
+            bj[c] += simpson(&|x| w(x) * va(x));
+            bj[c + 1] += simpson(&|x| w(x) * vb(x));
+        }
+        let weight: f64 = bj.iter().sum();
+        assert!((weight - h / 2.0).abs() < 1e-15); // ∫_0^h (1 - x/h) dx
+        let b = csr(
+            1,
+            n,
+            &bj.iter()
+                .enumerate()
+                .map(|(j, &v)| (0, j, v))
+                .collect::<Vec<_>>(),
+        );
+        // Water: rho c = 4.2e6, eps = 1e-3 s; rock: rho c = 9.5e5, k = 3.2.
+        let (rc_f, eps, rc_s, k, dt) = (4.2e6, 1e-3, 9.5e5, 3.2, 0.1);
+        // The fluid dof's own volume and its inflow exchange (per m²).
+        let (volume, inflow, t_in) = (h, 50.0 * h, 323.0);
+        let t_f_old = 323.0;
+        // The surface node has cooled to 325 K, the rock behind is at 373 K.
+        let t_old = vec![325.0, 373.0, 373.0, 373.0, 373.0];
+        let cap: Vec<f64> = (0..n)
+            .map(|j| rc_s * hs * if j == 0 || j == n - 1 { 0.5 } else { 1.0 } / dt)
+            .collect();
+        let mut t_s = t_old.clone();
+        let mut t_f = t_f_old;
+        for it in 0..200_000 {
+            // Fluid: implicit in its own temperature, penalty towards T̃.
+            let mut bt = [0.0];
+            csr_mul(&b, &t_s, &mut bt);
+            let t_tilde = bt[0] / weight;
+            let (a_old, a_pen) = (volume / dt, weight / eps);
+            t_f = (a_old * t_f_old + inflow * t_in + a_pen * t_tilde) / (a_old + inflow + a_pen);
+            let q = rc_f * (t_f - t_tilde) / eps;
+            let load = match distribution {
+                HeatDistribution::Consistent => consistent(&b, &[q]),
+                HeatDistribution::Limited => limited_heat_load(&b, &[q], &[t_f], &t_s).unwrap(),
+            };
+            // Rock: lumped capacity, conduction, the far end insulated;
+            // tridiagonal solve (Thomas).
+            let g = k / hs;
+            let mut diag: Vec<f64> = cap.clone();
+            let mut rhs: Vec<f64> = (0..n).map(|j| cap[j] * t_old[j] + load[j]).collect();
+            for e in 0..n - 1 {
+                diag[e] += g;
+                diag[e + 1] += g;
+            }
+            let off = -g;
+            for j in 1..n {
+                let m = off / diag[j - 1];
+                diag[j] -= m * off;
+                rhs[j] -= m * rhs[j - 1];
+            }
+            let mut new = vec![0.0; n];
+            new[n - 1] = rhs[n - 1] / diag[n - 1];
+            for j in (0..n - 1).rev() {
+                new[j] = (rhs[j] - off * new[j + 1]) / diag[j];
+            }
+            // Under-relaxed Picard: the penalty's gain is large, and the limited
+            // load's kinks need a small factor (0.02 cycles).
+            let change = new
+                .iter()
+                .zip(&t_s)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            for (s, v) in t_s.iter_mut().zip(&new) {
+                *s += 0.005 * (v - *s);
+            }
+            if change < 1e-10 {
+                return (t_s, t_f);
+            }
+            assert!(
+                it < 199_999,
+                "toy fixed point did not converge: change {change}"
+            );
+        }
+        unreachable!()
+    }
+
+    #[test]
+    fn limited_keeps_the_toy_rock_above_the_water_where_consistent_does_not() {
+        let floor = 323.0_f64.min(325.0); // min(T_in, T_f_old, T_s_old)
+        let (consistent_rock, tf_c) = toy_step(HeatDistribution::Consistent);
+        let (limited_rock, tf_l) = toy_step(HeatDistribution::Limited);
+        let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+        // The consistent load over-cools the surface node below the water.
+        assert!(
+            min(&consistent_rock) < floor - 1.0,
+            "consistent {consistent_rock:?}, fluid {tf_c}"
+        );
+        assert!(
+            min(&limited_rock) >= floor - 1e-9,
+            "limited {limited_rock:?}, fluid {tf_l}"
+        );
+        assert!(limited_rock.iter().all(|&t| t <= 373.0 + 1e-9));
+    }
+}
