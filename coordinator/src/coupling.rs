@@ -25,7 +25,8 @@ use tfsi_protocol::{AdvanceRequest, AdvanceResponse, FieldData, ParticipantHandl
 
 use crate::acceleration::{scale_floor, AccelerationConfig, Accelerator};
 use crate::record::{FieldResidual, IterationRecord, Recorder, StepRecord, StepsCsv};
-use crate::transfer::{HeatDistribution, Transfer, TransferError};
+use crate::transfer::heat_load::{HeatDistribution, HeatLoad};
+use crate::transfer::{Transfer, TransferError};
 
 /// A participant as the loop sees it.
 pub trait Peer {
@@ -211,11 +212,13 @@ impl Coupling<'_> {
         let rho = s.fluid_density;
         let rho_c = s.fluid_density * s.fluid_specific_heat;
         let eps = s.penalty_relaxation_time;
+        let mut heat_load = HeatLoad::new(s.heat_distribution);
 
         for n in 0..s.n_steps {
             let step = n as u64 + 1;
             let t = n as f64 * s.dt;
             accelerator.start_step();
+            heat_load.start_step();
             let mut y: Vec<f64> = [state.velocity.as_slice(), &state.temperature].concat();
             let mut displacement = state.displacement.clone();
             let mut step_timings: BTreeMap<String, f64> = BTreeMap::new();
@@ -319,9 +322,9 @@ impl Coupling<'_> {
                     t + s.dt,
                 )?;
                 let force = self.transfer.backward(&f, dim)?;
-                // The limited distribution weighs by the temperatures the
-                // fluid was driven with (this iterate's) and returned.
-                let heat = self.transfer.heat_load(&q, t_f, t_s, s.heat_distribution)?;
+                // The limited distributions weigh by the solid temperatures
+                // the fluid was driven with and those it returned.
+                let heat = heat_load.load(&self.transfer, &q, t_f, t_s)?;
                 lap("transfer", &mut timings);
 
                 let solid_req = AdvanceRequest {

@@ -14,11 +14,22 @@
 //! solid (`q_i < 0`) in proportion to `B_ij max(T_s,j − T_f,i, 0)`, when it
 //! heats (`q_i > 0`) to `B_ij max(T_f,i − T_s,j, 0)`, and back to `B_ij` when
 //! every such weight is zero. Per fluid dof the total is the consistent one
-//! (`Σ_j Q_j = Σ_j (Bᵀ q)_j` to round-off), and a node colder (warmer) than
-//! every fluid temperature of the hats it lies in is never cooled (heated),
-//! so with a lumped heat capacity the coupled fixed point keeps the solid
-//! within the bounds of its old state and the fluid's temperatures. The
-//! distribution depends on T_s: the fixed point sees a nonlinear load.
+//! (`Σ_j Q_j = Σ_j (Bᵀ q)_j` to round-off).
+//!
+//! Which temperatures weigh: with every iterate's own (`limited-iterate`) a
+//! node colder (warmer) than every fluid temperature of the hats it lies in
+//! is never cooled (heated), so with a lumped heat capacity the coupled fixed
+//! point keeps the solid within its old state's and the fluid's bounds. But
+//! where no clipping happens that load is the node-local penalty
+//! `(ρc/ε) B_ij (T_f,i − T_s,j)`, whose self-term the fluid does not cancel
+//! (in `Bᵀ q` it does, the fluid following T̃): the sweep's gain is
+//! ~ (ρc/ε) dt / (ρc)_s ~ 400 and the fixed point did not converge on
+//! benchmark 4. `limited` takes the shares, and whether a dof cools or
+//! heats, from the step's first sweep (the solid at t_n and the fluid's
+//! first answer): linear in q within a step (choosing by each sweep's sign
+//! of q diverged in step 2 there: an iterate hundreds of kelvin off flips
+//! the signs), the bound no longer guaranteed within one step, but a node
+//! that is on the fluid's side at the step's start gets nothing in it.
 
 use serde::Deserialize;
 
@@ -27,14 +38,76 @@ use tfsi_mesh::sparse::Csr;
 
 /// How the fluid's penalty heat is distributed over the solid nodes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum HeatDistribution {
     /// `Q = Bᵀ q`, like the forces (linear, no maximum principle).
     #[default]
     Consistent,
     /// Per fluid dof the same total, given only to the nodes of its hat that
-    /// are warmer (when cooled) or colder (when heated) than the fluid there.
+    /// were warmer (when cooled) or colder (when heated) than the fluid at
+    /// the step's first sweep (solid at t_n, the fluid's first answer), the
+    /// direction (cooling or heating) also that sweep's: the shares are
+    /// fixed within a step, so the load is linear in q.
     Limited,
+    /// The same with the shares of every iterate's own temperatures: the
+    /// coupled fixed point keeps the maximum principle, but the load is
+    /// nonlinear and as stiff as a node-local penalty (ρc/ε) B_ij (T_f − T_s,j):
+    /// on benchmark 4 coarse no step converged in 40 iterations. Kept for
+    /// that measurement.
+    LimitedIterate,
+}
+
+/// The per-step state of a [`HeatDistribution`]: the reference temperatures
+/// the `limited` shares are taken from.
+#[derive(Debug, Clone)]
+pub struct HeatLoad {
+    distribution: HeatDistribution,
+    /// (heat density and temperature per fluid dof, temperature per solid
+    /// node) of the step's first sweep.
+    reference: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
+}
+
+impl HeatLoad {
+    pub fn new(distribution: HeatDistribution) -> HeatLoad {
+        HeatLoad {
+            distribution,
+            reference: None,
+        }
+    }
+
+    /// Forget the last step's reference temperatures.
+    pub fn start_step(&mut self) {
+        self.reference = None;
+    }
+
+    /// The heat on the solid nodes for this sweep: `heat_density` and
+    /// `fluid_temperature` per fluid dof as the fluid returned them,
+    /// `solid_temperature` the iterate it was driven with. The first call
+    /// after [`start_step`](Self::start_step) fixes the `limited` reference.
+    pub fn load(
+        &mut self,
+        transfer: &Transfer,
+        heat_density: &[f64],
+        fluid_temperature: &[f64],
+        solid_temperature: &[f64],
+    ) -> Result<Vec<f64>, TransferError> {
+        if self.distribution != HeatDistribution::Limited {
+            return transfer.heat_load(
+                heat_density,
+                fluid_temperature,
+                solid_temperature,
+                self.distribution,
+            );
+        }
+        let (q0, t_f, t_s) = self.reference.get_or_insert_with(|| {
+            (
+                heat_density.to_vec(),
+                fluid_temperature.to_vec(),
+                solid_temperature.to_vec(),
+            )
+        });
+        limited_heat_load_directed(transfer.matrix(), heat_density, q0, t_f, t_s)
+    }
 }
 
 /// Heat on the solid nodes from penalty heat densities `q` (W/m³ per fluid
@@ -47,6 +120,26 @@ pub fn limited_heat_load(
     fluid_temperature: &[f64],
     solid_temperature: &[f64],
 ) -> Result<Vec<f64>, TransferError> {
+    limited_heat_load_directed(
+        b,
+        heat_density,
+        heat_density,
+        fluid_temperature,
+        solid_temperature,
+    )
+}
+
+/// [`limited_heat_load`] with the cooling or heating shares chosen by the
+/// sign of `direction` per fluid dof instead of the sign of `q` (0: the
+/// consistent share): with fixed temperatures and direction the load is
+/// linear in `q`.
+pub fn limited_heat_load_directed(
+    b: &Csr,
+    heat_density: &[f64],
+    direction: &[f64],
+    fluid_temperature: &[f64],
+    solid_temperature: &[f64],
+) -> Result<Vec<f64>, TransferError> {
     let r = b.as_ref();
     let (nf, ns) = (r.nrows(), r.ncols());
     check_len(
@@ -56,6 +149,7 @@ pub fn limited_heat_load(
         "fluid dof",
         1,
     )?;
+    check_len("heat direction", direction.len(), nf, "fluid dof", 1)?;
     check_len(
         "fluid temperature",
         fluid_temperature.len(),
@@ -82,8 +176,12 @@ pub fn limited_heat_load(
         // of higher-order bases included, so the totals agree).
         let total: f64 = val[row.clone()].iter().sum::<f64>() * q;
         let t_f = fluid_temperature[i];
+        let cooling = direction[i] < 0.0;
         let drive = |k: usize| {
-            let gap = if q < 0.0 {
+            if direction[i] == 0.0 {
+                return 0.0;
+            }
+            let gap = if cooling {
                 solid_temperature[idx[k]] - t_f
             } else {
                 t_f - solid_temperature[idx[k]]
@@ -110,7 +208,8 @@ pub fn limited_heat_load(
 impl Transfer {
     /// The heat on the solid nodes for penalty heat densities on the fluid
     /// dofs: [`backward`](Self::backward) for
-    /// [`HeatDistribution::Consistent`], [`limited_heat_load`] otherwise.
+    /// [`HeatDistribution::Consistent`], [`limited_heat_load`] with the
+    /// temperatures given otherwise (the caller picks them: [`HeatLoad`]).
     pub fn heat_load(
         &self,
         heat_density: &[f64],
@@ -120,7 +219,7 @@ impl Transfer {
     ) -> Result<Vec<f64>, TransferError> {
         match distribution {
             HeatDistribution::Consistent => self.backward(heat_density, 1),
-            HeatDistribution::Limited => limited_heat_load(
+            HeatDistribution::Limited | HeatDistribution::LimitedIterate => limited_heat_load(
                 &self.op.b,
                 heat_density,
                 fluid_temperature,
@@ -220,8 +319,9 @@ mod tests {
     /// capacity, conduction), fluid hat w = 1 - x/h on [0, h], h = 2 h_s
     /// (half of it in the rock), one fluid dof relaxed towards the hat
     /// average T̃ = (B T_s)/weight by the penalty and fed by 323 K inflow.
-    /// Returns the rock's temperatures after one step, and the fluid's.
-    fn toy_step(distribution: HeatDistribution) -> (Vec<f64>, f64) {
+    /// Returns the rock's temperatures after one step, the fluid's, and the
+    /// load on the surface node, all at the fixed point.
+    fn toy_step(distribution: HeatDistribution) -> (Vec<f64>, f64, f64) {
         let hs = 1e-3; // m
         let h = 2.0 * hs;
         let n = 5;
@@ -259,18 +359,28 @@ mod tests {
             .map(|j| rc_s * hs * if j == 0 || j == n - 1 { 0.5 } else { 1.0 } / dt)
             .collect();
         let mut t_s = t_old.clone();
-        let mut t_f = t_f_old;
+        let mut reference: Option<(f64, f64, Vec<f64>)> = None;
         for it in 0..200_000 {
             // Fluid: implicit in its own temperature, penalty towards T̃.
             let mut bt = [0.0];
             csr_mul(&b, &t_s, &mut bt);
             let t_tilde = bt[0] / weight;
             let (a_old, a_pen) = (volume / dt, weight / eps);
-            t_f = (a_old * t_f_old + inflow * t_in + a_pen * t_tilde) / (a_old + inflow + a_pen);
+            let t_f =
+                (a_old * t_f_old + inflow * t_in + a_pen * t_tilde) / (a_old + inflow + a_pen);
             let q = rc_f * (t_f - t_tilde) / eps;
+            // What HeatLoad does with a Transfer, on this hand-made B.
+            let (q0, rf, rs) = reference
+                .get_or_insert_with(|| (q, t_f, t_s.clone()))
+                .clone();
             let load = match distribution {
                 HeatDistribution::Consistent => consistent(&b, &[q]),
-                HeatDistribution::Limited => limited_heat_load(&b, &[q], &[t_f], &t_s).unwrap(),
+                HeatDistribution::Limited => {
+                    limited_heat_load_directed(&b, &[q], &[q0], &[rf], &rs).unwrap()
+                }
+                HeatDistribution::LimitedIterate => {
+                    limited_heat_load(&b, &[q], &[t_f], &t_s).unwrap()
+                }
             };
             // Rock: lumped capacity, conduction, the far end insulated;
             // tridiagonal solve (Thomas).
@@ -292,8 +402,8 @@ mod tests {
             for j in (0..n - 1).rev() {
                 new[j] = (rhs[j] - off * new[j + 1]) / diag[j];
             }
-            // Under-relaxed Picard: the penalty's gain is large, and the limited
-            // load's kinks need a small factor (0.02 cycles).
+            // Under-relaxed Picard: the penalty's gain is large, and the
+            // iterate-weighted load's kinks need a small factor (0.02 cycles).
             let change = new
                 .iter()
                 .zip(&t_s)
@@ -303,7 +413,7 @@ mod tests {
                 *s += 0.005 * (v - *s);
             }
             if change < 1e-10 {
-                return (t_s, t_f);
+                return (t_s, t_f, load[0]);
             }
             assert!(
                 it < 199_999,
@@ -316,18 +426,112 @@ mod tests {
     #[test]
     fn limited_keeps_the_toy_rock_above_the_water_where_consistent_does_not() {
         let floor = 323.0_f64.min(325.0); // min(T_in, T_f_old, T_s_old)
-        let (consistent_rock, tf_c) = toy_step(HeatDistribution::Consistent);
-        let (limited_rock, tf_l) = toy_step(HeatDistribution::Limited);
+        let (consistent_rock, tf_c, _) = toy_step(HeatDistribution::Consistent);
+        let (iterate_rock, tf_i, _) = toy_step(HeatDistribution::LimitedIterate);
+        let (step_rock, tf_s, surface_load) = toy_step(HeatDistribution::Limited);
         let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
         // The consistent load over-cools the surface node below the water.
         assert!(
             min(&consistent_rock) < floor - 1.0,
             "consistent {consistent_rock:?}, fluid {tf_c}"
         );
+        // Shares of the iterate: the fixed point keeps the bound.
         assert!(
-            min(&limited_rock) >= floor - 1e-9,
-            "limited {limited_rock:?}, fluid {tf_l}"
+            min(&iterate_rock) >= floor - 1e-9,
+            "limited-iterate {iterate_rock:?}, fluid {tf_i}"
         );
-        assert!(limited_rock.iter().all(|&t| t <= 373.0 + 1e-9));
+        assert!(iterate_rock.iter().all(|&t| t <= 373.0 + 1e-9));
+        // Shares of the step's start: the surface node, colder than the
+        // fluid then, is not cooled at all; the bound is not guaranteed
+        // (the nodes behind it take the whole sink), but the undershoot is
+        // less than the consistent one's.
+        assert_eq!(surface_load, 0.0, "fluid {tf_s}");
+        assert!(
+            min(&step_rock) > min(&consistent_rock) && step_rock.iter().all(|&t| t <= 373.0),
+            "limited {step_rock:?}, consistent {consistent_rock:?}"
+        );
+        eprintln!(
+            "toy minima: consistent {:.2}, limited {:.2}, limited-iterate {:.2} K",
+            min(&consistent_rock),
+            min(&step_rock),
+            min(&iterate_rock)
+        );
+    }
+
+    #[test]
+    fn heat_load_keeps_the_steps_first_temperatures() {
+        use crate::transfer::{FluidDomain, TransferOptions};
+        use tfsi_mesh::generate::{rectangle, Shape};
+        // A 4 x 4 fluid grid over [0, 1]², a solid block over a corner of it
+        // whose edges cut fluid cells.
+        let fluid = rectangle([0.0, 0.0], [1.0, 1.0], 4, 4, Shape::Quad).unwrap();
+        let solid = rectangle([0.1, 0.1], [0.6, 0.55], 3, 3, Shape::Quad).unwrap();
+        let transfer = Transfer::new(
+            FluidDomain::Mesh(&fluid),
+            &solid,
+            TransferOptions::default(),
+        )
+        .unwrap();
+        let (nf, ns) = (transfer.n_fluid_dofs(), transfer.n_solid_nodes());
+        let t_s0: Vec<f64> = solid.points.iter().map(|p| 350.0 + 40.0 * p[0]).collect();
+        let t_f0: Vec<f64> = fluid.points.iter().map(|p| 330.0 + 30.0 * p[1]).collect();
+        let q: Vec<f64> = (0..nf)
+            .map(|i| if i % 3 == 0 { 2e5 } else { -1e6 })
+            .collect();
+        let t_s1: Vec<f64> = t_s0.iter().map(|t| 2.0 * 340.0 - t).collect();
+        let t_f1: Vec<f64> = t_f0.iter().map(|t| t - 25.0).collect();
+
+        // Consistent: Bᵀ q bit for bit.
+        let mut c = HeatLoad::new(HeatDistribution::Consistent);
+        assert_eq!(
+            c.load(&transfer, &q, &t_f1, &t_s1).unwrap(),
+            transfer.backward(&q, 1).unwrap()
+        );
+        // Limited: the second sweep of a step is weighted by the first
+        // sweep's temperatures, the first of the next step by its own.
+        // The second sweep's densities flip sign at some dofs: they keep the
+        // first sweep's direction, so the load is linear in q.
+        let q1: Vec<f64> = q
+            .iter()
+            .enumerate()
+            .map(|(i, v)| if i % 4 == 1 { -0.3 * v } else { 1.7 * v })
+            .collect();
+        let mut l = HeatLoad::new(HeatDistribution::Limited);
+        let first = l.load(&transfer, &q, &t_f0, &t_s0).unwrap();
+        let second = l.load(&transfer, &q1, &t_f1, &t_s1).unwrap();
+        let b = transfer.matrix();
+        assert_eq!(first, limited_heat_load(b, &q, &t_f0, &t_s0).unwrap());
+        assert_eq!(
+            second,
+            limited_heat_load_directed(b, &q1, &q, &t_f0, &t_s0).unwrap()
+        );
+        let q2: Vec<f64> = q1.iter().map(|v| 2.0 * v).collect();
+        let doubled = l.load(&transfer, &q2, &t_f1, &t_s1).unwrap();
+        for (d, s) in doubled.iter().zip(&second) {
+            assert!(
+                (d - 2.0 * s).abs() <= 1e-12 * s.abs().max(1.0),
+                "{d} vs 2 x {s}"
+            );
+        }
+        assert_ne!(second, limited_heat_load(b, &q1, &t_f0, &t_s0).unwrap());
+        l.start_step();
+        let next = l.load(&transfer, &q, &t_f1, &t_s1).unwrap();
+        assert_eq!(next, limited_heat_load(b, &q, &t_f1, &t_s1).unwrap());
+        assert_ne!(next, first);
+        // Limited-iterate: every sweep its own.
+        let mut it = HeatLoad::new(HeatDistribution::LimitedIterate);
+        it.load(&transfer, &q, &t_f0, &t_s0).unwrap();
+        assert_eq!(it.load(&transfer, &q, &t_f1, &t_s1).unwrap(), next);
+        // Every variant puts the same total on the solid.
+        let total = |v: &[f64]| v.iter().sum::<f64>();
+        let expected = total(&transfer.backward(&q, 1).unwrap());
+        for v in [&first, &next] {
+            assert!((total(v) - expected).abs() < 1e-12 * expected.abs());
+        }
+        let expected = total(&transfer.backward(&q1, 1).unwrap());
+        for v in [&second] {
+            assert!((total(v) - expected).abs() < 1e-12 * expected.abs());
+        }
+        assert_eq!(first.len(), ns);
     }
 }
