@@ -130,9 +130,10 @@ pub fn limited_heat_load(
 }
 
 /// [`limited_heat_load`] with the cooling or heating shares chosen by the
-/// sign of `direction` per fluid dof instead of the sign of `q` (0: the
-/// consistent share): with fixed temperatures and direction the load is
-/// linear in `q`.
+/// sign of `direction` per fluid dof instead of the sign of `q`; a dof
+/// whose `q` has the other sign (or whose direction is 0) gets the
+/// consistent share. With fixed temperatures and direction the load is
+/// linear in `q` where its sign agrees.
 pub fn limited_heat_load_directed(
     b: &Csr,
     heat_density: &[f64],
@@ -178,7 +179,10 @@ pub fn limited_heat_load_directed(
         let t_f = fluid_temperature[i];
         let cooling = direction[i] < 0.0;
         let drive = |k: usize| {
-            if direction[i] == 0.0 {
+            // A q against the direction falls back to the consistent share:
+            // the other direction's shares would push the nodes away
+            // from the fluid's temperature.
+            if direction[i] == 0.0 || cooling != (q < 0.0) {
                 return 0.0;
             }
             let gap = if cooling {
@@ -267,6 +271,12 @@ mod tests {
         // Cooling although no node is warmer than the fluid: consistent share.
         let q = limited_heat_load(&b, &[-4.0], &[340.0], &[310.0, 330.0]).unwrap();
         assert_eq!(q, vec![-1.0, -3.0]);
+        // Directed: cooling shares for a cooling q, whatever the sign says
+        // now; a heating q against a cooling direction: consistent share.
+        let d = limited_heat_load_directed(&b, &[-4.0], &[-1.0], &[300.0], &[310.0, 330.0]);
+        assert!((d.unwrap()[0] + 0.4).abs() < 1e-14);
+        let d = limited_heat_load_directed(&b, &[4.0], &[-1.0], &[300.0], &[310.0, 330.0]);
+        assert_eq!(d.unwrap(), vec![1.0, 3.0]);
     }
 
     #[test]
@@ -513,7 +523,6 @@ mod tests {
                 "{d} vs 2 x {s}"
             );
         }
-        assert_ne!(second, limited_heat_load(b, &q1, &t_f0, &t_s0).unwrap());
         l.start_step();
         let next = l.load(&transfer, &q, &t_f1, &t_s1).unwrap();
         assert_eq!(next, limited_heat_load(b, &q, &t_f1, &t_s1).unwrap());
