@@ -25,12 +25,23 @@
 //! (in `Bᵀ q` it does, the fluid following T̃): the sweep's gain is
 //! ~ (ρc/ε) dt / (ρc)_s ~ 400 and the fixed point did not converge on
 //! benchmark 4. `limited` takes the shares, and whether a dof cools or
-//! heats, from a reference sweep: the last (accepted) sweep of the step
-//! before, in the first step that step's first. Within a step the load is
-//! then linear in q (choosing by each sweep's sign of q diverged in step 2
-//! there: an iterate hundreds of kelvin off flips the signs); the bound is
-//! no longer guaranteed within one step, but a node that was on the
-//! fluid's side at the reference gets nothing in the step.
+//! heats, from the step's first sweep (the solid at t_n and the fluid's
+//! first answer): linear in q within a step (choosing by each sweep's sign
+//! of q diverged in step 2 there: an iterate hundreds of kelvin off flips
+//! the signs), the bound no longer guaranteed within one step, but a node
+//! that is on the fluid's side at the step's start gets nothing in it.
+//!
+//! Measured on benchmark 4, coarse (docs/benchmarks/asperities.md, Session
+//! 7): neither helps. `limited-iterate` leaves every step at the iteration
+//! cap (1-4 % temperature residual); `limited` converges in 46-77
+//! iterations (consistent: 29-36) but its rock minimum at 1 s is 150.5 K
+//! against 251.6 K: within a step the shares lag, so a node warm at t_n
+//! takes its hats' whole sink, and dofs whose q turns against the first
+//! sweep's direction push nodes away from the fluid. Two repairs were
+//! worse (a718159: the consistent share where q turned, a kink at q = 0,
+//! unconverged at 150 iterations; 88c71b4: the previous step's accepted
+//! sweep as the reference, -8888 K at 1 s). The options stay for those
+//! measurements; `consistent` is the default.
 
 use serde::Deserialize;
 
@@ -46,10 +57,10 @@ pub enum HeatDistribution {
     Consistent,
     /// Per fluid dof the same total, given only to the nodes of its hat that
     /// were warmer (when cooled) or colder (when heated) than the fluid at
-    /// the last sweep of the step before (its fixed point; in the first
-    /// step, that step's first sweep), the direction (cooling or heating)
-    /// also that sweep's: the shares are fixed within a step, so the load
-    /// is linear in q.
+    /// the step's first sweep (solid at t_n, the fluid's first answer), the
+    /// direction (cooling or heating) also that sweep's: the shares are
+    /// fixed within a step, so the load is linear in q. Experimental: worse
+    /// than `consistent` on benchmark 4 (module docs).
     Limited,
     /// The same with the shares of every iterate's own temperatures: the
     /// coupled fixed point keeps the maximum principle, but the load is
@@ -59,18 +70,14 @@ pub enum HeatDistribution {
     LimitedIterate,
 }
 
-/// The per-step state of a [`HeatDistribution`]: the reference the
-/// `limited` shares are taken from.
+/// The per-step state of a [`HeatDistribution`]: the reference temperatures
+/// the `limited` shares are taken from.
 #[derive(Debug, Clone)]
 pub struct HeatLoad {
     distribution: HeatDistribution,
     /// (heat density and temperature per fluid dof, temperature per solid
-    /// node) the shares of this step are taken from: the last sweep of the
-    /// step before (its accepted fixed point), in the first step its own
-    /// first sweep.
+    /// node) of the step's first sweep.
     reference: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
-    /// The latest sweep's, which becomes the next step's reference.
-    latest: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
 }
 
 impl HeatLoad {
@@ -78,19 +85,18 @@ impl HeatLoad {
         HeatLoad {
             distribution,
             reference: None,
-            latest: None,
         }
     }
 
-    /// A new step: the last sweep of the one before (the accepted one)
-    /// becomes the reference.
+    /// Forget the last step's reference temperatures.
     pub fn start_step(&mut self) {
-        self.reference = self.latest.take();
+        self.reference = None;
     }
 
     /// The heat on the solid nodes for this sweep: `heat_density` and
     /// `fluid_temperature` per fluid dof as the fluid returned them,
-    /// `solid_temperature` the iterate it was driven with.
+    /// `solid_temperature` the iterate it was driven with. The first call
+    /// after [`start_step`](Self::start_step) fixes the `limited` reference.
     pub fn load(
         &mut self,
         transfer: &Transfer,
@@ -106,15 +112,13 @@ impl HeatLoad {
                 self.distribution,
             );
         }
-        let sweep = || {
+        let (q0, t_f, t_s) = self.reference.get_or_insert_with(|| {
             (
                 heat_density.to_vec(),
                 fluid_temperature.to_vec(),
                 solid_temperature.to_vec(),
             )
-        };
-        self.latest = Some(sweep());
-        let (q0, t_f, t_s) = self.reference.get_or_insert_with(sweep);
+        });
         limited_heat_load_directed(transfer.matrix(), heat_density, q0, t_f, t_s)
     }
 }
@@ -141,9 +145,7 @@ pub fn limited_heat_load(
 /// [`limited_heat_load`] with the cooling or heating shares chosen by the
 /// sign of `direction` per fluid dof instead of the sign of `q` (0: the
 /// consistent share): with fixed temperatures and direction the load is
-/// linear in `q`. (Falling back to the consistent share where `q` turned
-/// against the direction puts a kink at q = 0: on benchmark 4 steps then
-/// stayed unconverged at 150 iterations, a718159.)
+/// linear in `q`.
 pub fn limited_heat_load_directed(
     b: &Csr,
     heat_density: &[f64],
@@ -278,7 +280,8 @@ mod tests {
         // Cooling although no node is warmer than the fluid: consistent share.
         let q = limited_heat_load(&b, &[-4.0], &[340.0], &[310.0, 330.0]).unwrap();
         assert_eq!(q, vec![-1.0, -3.0]);
-        // Directed: the cooling shares whatever the sign of q, linear in q.
+        // Directed: the cooling shares whatever the sign of q (linear in q);
+        // no direction: the consistent share.
         let d = limited_heat_load_directed(&b, &[4.0], &[-1.0], &[300.0], &[310.0, 330.0]);
         let d = d.unwrap();
         assert!(
@@ -479,7 +482,7 @@ mod tests {
     }
 
     #[test]
-    fn heat_load_keeps_its_reference_for_a_step() {
+    fn heat_load_keeps_the_steps_first_temperatures() {
         use crate::transfer::{FluidDomain, TransferOptions};
         use tfsi_mesh::generate::{rectangle, Shape};
         // A 4 x 4 fluid grid over [0, 1]², a solid block over a corner of it
@@ -507,8 +510,8 @@ mod tests {
             c.load(&transfer, &q, &t_f1, &t_s1).unwrap(),
             transfer.backward(&q, 1).unwrap()
         );
-        // Limited: in the first step every sweep is weighted by the first
-        // sweep's temperatures and directions.
+        // Limited: the second sweep of a step is weighted by the first
+        // sweep's temperatures, the first of the next step by its own.
         // The second sweep's densities flip sign at some dofs: they keep the
         // first sweep's direction, so the load is linear in q.
         let q1: Vec<f64> = q
@@ -533,21 +536,15 @@ mod tests {
                 "{d} vs 2 x {s}"
             );
         }
-        // The next step is weighted by this step's last sweep.
+        assert_ne!(second, limited_heat_load(b, &q1, &t_f0, &t_s0).unwrap());
         l.start_step();
-        let next = l.load(&transfer, &q, &t_f0, &t_s0).unwrap();
-        assert_eq!(
-            next,
-            limited_heat_load_directed(b, &q, &q2, &t_f1, &t_s1).unwrap()
-        );
+        let next = l.load(&transfer, &q, &t_f1, &t_s1).unwrap();
+        assert_eq!(next, limited_heat_load(b, &q, &t_f1, &t_s1).unwrap());
         assert_ne!(next, first);
         // Limited-iterate: every sweep its own.
         let mut it = HeatLoad::new(HeatDistribution::LimitedIterate);
         it.load(&transfer, &q, &t_f0, &t_s0).unwrap();
-        assert_eq!(
-            it.load(&transfer, &q, &t_f1, &t_s1).unwrap(),
-            limited_heat_load(b, &q, &t_f1, &t_s1).unwrap()
-        );
+        assert_eq!(it.load(&transfer, &q, &t_f1, &t_s1).unwrap(), next);
         // Every variant puts the same total on the solid.
         let total = |v: &[f64]| v.iter().sum::<f64>();
         let expected = total(&transfer.backward(&q, 1).unwrap());
