@@ -32,8 +32,11 @@
 //! that is on the fluid's side at the step's start gets nothing in it.
 //!
 //! Measured on benchmark 4, coarse (docs/benchmarks/asperities.md, Session
-//! 7): neither helps. `limited-iterate` leaves every step at the iteration
-//! cap (1-4 % temperature residual); `limited` converges in 46-77
+//! 7): neither helps. `limited-iterate` leaves every step at a cap of 40
+//! (1-4 % temperature residual); with 400 its fixed points keep the rock
+//! above the water (326 K minimum to 0.8 s, consistent 266 K) but take
+//! 100-250 sweeps, double the heat out of the rock, and a rock cell
+//! inverts in step 9. `limited` converges in 46-77
 //! iterations (consistent: 29-36) but its rock minimum at 1 s is 150.5 K
 //! against 251.6 K: within a step the shares lag, so a node warm at t_n
 //! takes its hats' whole sink, and dofs whose q turns against the first
@@ -65,8 +68,8 @@ pub enum HeatDistribution {
     /// The same with the shares of every iterate's own temperatures: the
     /// coupled fixed point keeps the maximum principle, but the load is
     /// nonlinear and as stiff as a node-local penalty (ρc/ε) B_ij (T_f − T_s,j):
-    /// on benchmark 4 coarse no step converged in 40 iterations. Kept for
-    /// that measurement.
+    /// on benchmark 4 coarse no step converged in 40 iterations, 100-250
+    /// with a cap of 400. Experimental, kept for those measurements.
     LimitedIterate,
 }
 
