@@ -555,9 +555,7 @@ mod tests {
             assert!((total(v) - expected).abs() < 1e-12 * expected.abs());
         }
         let expected = total(&transfer.backward(&q1, 1).unwrap());
-        for v in [&second] {
-            assert!((total(v) - expected).abs() < 1e-12 * expected.abs());
-        }
+        assert!((total(&second) - expected).abs() < 1e-12 * expected.abs());
         assert_eq!(first.len(), ns);
     }
 }
