@@ -91,9 +91,10 @@ pub struct CouplingConfig {
     pub geometry_tolerance: f64,
     #[serde(default)]
     pub transfer: ForwardTransfer,
-    /// fluid -> solid heat: `consistent` (Bᵀ q) or `limited` (per fluid dof
-    /// the same total, only to the nodes the exchange drives towards the
-    /// fluid's temperature; transfer/heat_load.rs).
+    /// fluid -> solid heat: `consistent` (Bᵀ q), or the experimental
+    /// `limited` / `limited-iterate` (per fluid dof the same total, only to
+    /// the nodes the exchange drives towards the fluid's temperature;
+    /// transfer/heat_load.rs; both worse on benchmark 4).
     #[serde(default)]
     pub heat_distribution: HeatDistribution,
     #[serde(default)]
