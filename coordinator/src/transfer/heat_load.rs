@@ -41,8 +41,8 @@
 //! against 251.6 K: within a step the shares lag, so a node warm at t_n
 //! takes its hats' whole sink, and dofs whose q turns against the first
 //! sweep's direction push nodes away from the fluid. Two repairs were
-//! worse (a718159: the consistent share where q turned, a kink at q = 0,
-//! unconverged at 150 iterations; 88c71b4: the previous step's accepted
+//! worse (4852c15: the consistent share where q turned, a kink at q = 0,
+//! unconverged at 150 iterations; 9b683ca: the previous step's accepted
 //! sweep as the reference, -8888 K at 1 s). The options stay for those
 //! measurements; `consistent` is the default.
 
