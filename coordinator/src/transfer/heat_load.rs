@@ -107,13 +107,13 @@ impl HeatLoad {
         fluid_temperature: &[f64],
         solid_temperature: &[f64],
     ) -> Result<Vec<f64>, TransferError> {
-        if self.distribution != HeatDistribution::Limited {
-            return transfer.heat_load(
-                heat_density,
-                fluid_temperature,
-                solid_temperature,
-                self.distribution,
-            );
+        let b = transfer.matrix();
+        match self.distribution {
+            HeatDistribution::Consistent => return transfer.backward(heat_density, 1),
+            HeatDistribution::LimitedIterate => {
+                return limited_heat_load(b, heat_density, fluid_temperature, solid_temperature)
+            }
+            HeatDistribution::Limited => {}
         }
         let (q0, t_f, t_s) = self.reference.get_or_insert_with(|| {
             (
@@ -122,7 +122,7 @@ impl HeatLoad {
                 solid_temperature.to_vec(),
             )
         });
-        limited_heat_load_directed(transfer.matrix(), heat_density, q0, t_f, t_s)
+        limited_heat_load_directed(b, heat_density, q0, t_f, t_s)
     }
 }
 
@@ -219,30 +219,6 @@ pub fn limited_heat_load_directed(
         }
     }
     Ok(out)
-}
-
-impl Transfer {
-    /// The heat on the solid nodes for penalty heat densities on the fluid
-    /// dofs: [`backward`](Self::backward) for
-    /// [`HeatDistribution::Consistent`], [`limited_heat_load`] with the
-    /// temperatures given otherwise (the caller picks them: [`HeatLoad`]).
-    pub fn heat_load(
-        &self,
-        heat_density: &[f64],
-        fluid_temperature: &[f64],
-        solid_temperature: &[f64],
-        distribution: HeatDistribution,
-    ) -> Result<Vec<f64>, TransferError> {
-        match distribution {
-            HeatDistribution::Consistent => self.backward(heat_density, 1),
-            HeatDistribution::Limited | HeatDistribution::LimitedIterate => limited_heat_load(
-                &self.op.b,
-                heat_density,
-                fluid_temperature,
-                solid_temperature,
-            ),
-        }
-    }
 }
 
 #[cfg(test)]

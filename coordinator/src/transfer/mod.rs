@@ -308,11 +308,11 @@ impl Transfer {
             (&fluid_integral, &fluid_square_integral),
             &options,
         )?;
+        let seconds = started.elapsed().as_secs_f64();
         tracing::debug!(
-            "transfer built in {:.3} s: fluid cells {fluid_seconds:.3} s, box tree + basis \
+            "transfer built in {seconds:.3} s: fluid cells {fluid_seconds:.3} s, box tree + basis \
              integrals + solid cells {index_seconds:.3} s, operator {:.3} s (assembly {:.3} s)",
-            started.elapsed().as_secs_f64(),
-            started.elapsed().as_secs_f64() - fluid_seconds - index_seconds,
+            seconds - fluid_seconds - index_seconds,
             op.stats.seconds
         );
         Ok(Transfer {
