@@ -1,5 +1,11 @@
 //! Starting and supervising participant processes: each one gets the run's
 //! zenoh endpoint in its environment and its output in `logs/<name>.log`.
+//!
+//! Participants also run with glibc's malloc putting its large blocks on
+//! transparent huge pages ([`HUGE_PAGES_TUNABLE`]): the built-in fluid's
+//! LU factors are gigabytes at production resolution, and with 4 KiB pages
+//! the kernel spends about half a second of every run's exit tearing down
+//! their page tables (docs/performance.md, session 8).
 
 use std::ffi::OsString;
 use std::fs::File;
@@ -95,6 +101,27 @@ pub fn find_executable(program: &str) -> Result<PathBuf, LaunchError> {
         })
 }
 
+/// The glibc tunable (glibc 2.35 and later; other C libraries ignore it)
+/// that makes malloc madvise its mmap'd blocks `MADV_HUGEPAGE`, which the
+/// kernel honours when `/sys/kernel/mm/transparent_hugepage/enabled` is
+/// `madvise` (Debian's default) or `always`.
+pub const HUGE_PAGES_TUNABLE: &str = "glibc.malloc.hugetlb=1";
+
+/// `GLIBC_TUNABLES` for a participant: the caller's, with
+/// [`HUGE_PAGES_TUNABLE`] appended unless it already sets that tunable.
+pub fn participant_tunables(existing: Option<&str>) -> String {
+    match existing {
+        None | Some("") => HUGE_PAGES_TUNABLE.to_string(),
+        Some(t)
+            if t.split(':')
+                .any(|kv| kv.starts_with("glibc.malloc.hugetlb=")) =>
+        {
+            t.to_string()
+        }
+        Some(t) => format!("{t}:{HUGE_PAGES_TUNABLE}"),
+    }
+}
+
 impl ChildProcess {
     /// Start `program args` with `env` added, stdout and stderr to `log`.
     pub fn spawn(
@@ -117,6 +144,8 @@ impl ChildProcess {
             .stdin(Stdio::null())
             .stdout(Stdio::from(file))
             .stderr(Stdio::from(err_file));
+        let tunables = std::env::var("GLIBC_TUNABLES").ok();
+        cmd.env("GLIBC_TUNABLES", participant_tunables(tunables.as_deref()));
         for (k, v) in env {
             cmd.env(k, v);
         }
@@ -175,5 +204,48 @@ impl ChildProcess {
 impl Drop for ChildProcess {
     fn drop(&mut self) {
         self.kill();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_huge_page_tunable_is_added_to_the_callers_and_never_overrides_it() {
+        assert_eq!(participant_tunables(None), "glibc.malloc.hugetlb=1");
+        assert_eq!(participant_tunables(Some("")), "glibc.malloc.hugetlb=1");
+        assert_eq!(
+            participant_tunables(Some("glibc.malloc.arena_max=2")),
+            "glibc.malloc.arena_max=2:glibc.malloc.hugetlb=1"
+        );
+        // A user's own choice, off included, is kept as it is.
+        for own in [
+            "glibc.malloc.hugetlb=0",
+            "glibc.malloc.arena_max=2:glibc.malloc.hugetlb=2",
+        ] {
+            assert_eq!(participant_tunables(Some(own)), own);
+        }
+    }
+
+    #[test]
+    fn a_participant_process_sees_the_tunable_and_the_run_environment() {
+        let dir = std::env::temp_dir().join(format!("tfsi-launch-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("env.log");
+        let args: Vec<OsString> = vec![
+            "-c".into(),
+            "printf '%s|%s' \"$GLIBC_TUNABLES\" \"$TFSI_TEST_MARK\"".into(),
+        ];
+        let env = vec![("TFSI_TEST_MARK".to_string(), "seen".to_string())];
+        let mut child =
+            ChildProcess::spawn("probe", Path::new("/bin/sh"), &args, &env, &log).unwrap();
+        let status = child.wait_for(Duration::from_secs(10)).expect("exits");
+        assert!(status.success());
+        let printed = std::fs::read_to_string(&log).unwrap();
+        let expected = participant_tunables(std::env::var("GLIBC_TUNABLES").ok().as_deref());
+        assert_eq!(printed, format!("{expected}|seen"));
+        assert!(printed.contains("glibc.malloc.hugetlb="), "{printed}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
