@@ -31,11 +31,42 @@ pub fn workspace() -> PathBuf {
         .to_path_buf()
 }
 
+/// A fresh `tfsi-e2e-<pid>-<name>` directory under the temp dir. A run's
+/// directories are kept for inspection after it; the first call of the
+/// next test process removes those of processes that are gone, so repeated
+/// test runs (CI on one machine) do not fill the disk: 35 runs had left
+/// 3.5 GB in /tmp.
 pub fn scratch(name: &str) -> PathBuf {
+    static STALE: std::sync::Once = std::sync::Once::new();
+    STALE.call_once(remove_stale_scratch);
     let d = std::env::temp_dir().join(format!("tfsi-e2e-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// Remove `tfsi-e2e-<pid>-*` directories whose process no longer runs.
+fn remove_stale_scratch() {
+    // Liveness is read from /proc: where there is none, leave everything.
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(rest) = name.to_str().and_then(|n| n.strip_prefix("tfsi-e2e-")) else {
+            continue;
+        };
+        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        let alive = pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists();
+        if !alive {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
 }
 
 /// `coordinator up --quiet --output DIR/run DIR/tfsi.toml`, with `text`
