@@ -31,11 +31,11 @@ pub fn workspace() -> PathBuf {
         .to_path_buf()
 }
 
-/// A fresh `tfsi-e2e-<pid>-<name>` directory under the temp dir. A run's
-/// directories are kept for inspection after it; the first call of the
-/// next test process removes those of processes that are gone, so repeated
-/// test runs (CI on one machine) do not fill the disk: 35 runs had left
-/// 3.5 GB in /tmp.
+/// A fresh `tfsi-e2e-<pid>-<name>` directory under the temp dir. The first
+/// call in a test process removes those of processes that have ended, so
+/// repeated test runs (CI on one machine) do not fill the disk: 35 runs had
+/// left 3.5 GB in /tmp. The last test binary's directories stay for
+/// inspection, and so do a failing one's (cargo stops after it).
 pub fn scratch(name: &str) -> PathBuf {
     static STALE: std::sync::Once = std::sync::Once::new();
     STALE.call_once(remove_stale_scratch);
