@@ -324,7 +324,7 @@ impl Coupling<'_> {
                 let force = self.transfer.backward(&f, dim)?;
                 // The limited distributions weigh by the solid temperatures
                 // the fluid was driven with and those it returned.
-                let heat = heat_load.load(&self.transfer, &q, t_f, t_s)?;
+                let heat = heat_load.load(self.transfer.matrix(), &q, t_f, t_s)?;
                 lap("transfer", &mut timings);
 
                 let solid_req = AdvanceRequest {

@@ -48,8 +48,8 @@
 
 use serde::Deserialize;
 
-use super::{check_len, Transfer, TransferError};
-use tfsi_mesh::sparse::Csr;
+use super::{check_len, TransferError};
+use tfsi_mesh::sparse::{csr_mul_transpose, Csr};
 
 /// How the fluid's penalty heat is distributed over the solid nodes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
@@ -96,20 +96,21 @@ impl HeatLoad {
         self.reference = None;
     }
 
-    /// The heat on the solid nodes for this sweep: `heat_density` and
-    /// `fluid_temperature` per fluid dof as the fluid returned them,
-    /// `solid_temperature` the iterate it was driven with. The first call
-    /// after [`start_step`](Self::start_step) fixes the `limited` reference.
+    /// The heat on the solid nodes for this sweep through the coupling
+    /// matrix `b` ([`Transfer::matrix`](super::Transfer::matrix)):
+    /// `heat_density` and `fluid_temperature` per fluid dof as the fluid
+    /// returned them, `solid_temperature` the iterate it was driven with.
+    /// The first call after [`start_step`](Self::start_step) fixes the
+    /// `limited` reference.
     pub fn load(
         &mut self,
-        transfer: &Transfer,
+        b: &Csr,
         heat_density: &[f64],
         fluid_temperature: &[f64],
         solid_temperature: &[f64],
     ) -> Result<Vec<f64>, TransferError> {
-        let b = transfer.matrix();
         match self.distribution {
-            HeatDistribution::Consistent => return transfer.backward(heat_density, 1),
+            HeatDistribution::Consistent => return consistent_heat_load(b, heat_density),
             HeatDistribution::LimitedIterate => {
                 return limited_heat_load(b, heat_density, fluid_temperature, solid_temperature)
             }
@@ -124,6 +125,21 @@ impl HeatLoad {
         });
         limited_heat_load_directed(b, heat_density, q0, t_f, t_s)
     }
+}
+
+/// `Bᵀ q`: the consistent heat on the solid nodes, as
+/// [`Transfer::backward`](super::Transfer::backward) gives it.
+pub fn consistent_heat_load(b: &Csr, heat_density: &[f64]) -> Result<Vec<f64>, TransferError> {
+    check_len(
+        "penalty heat density",
+        heat_density.len(),
+        b.nrows(),
+        "fluid dof",
+        1,
+    )?;
+    let mut out = vec![0.0; b.ncols()];
+    csr_mul_transpose(b, heat_density, &mut out);
+    Ok(out)
 }
 
 /// Heat on the solid nodes from penalty heat densities `q` (W/m³ per fluid
@@ -224,7 +240,7 @@ pub fn limited_heat_load_directed(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tfsi_mesh::sparse::{csr_mul, csr_mul_transpose, Triplets};
+    use tfsi_mesh::sparse::{csr_mul, Triplets};
 
     fn csr(nrows: usize, ncols: usize, entries: &[(usize, usize, f64)]) -> Csr {
         let mut t = Triplets::new(nrows, ncols);
@@ -235,9 +251,7 @@ mod tests {
     }
 
     fn consistent(b: &Csr, q: &[f64]) -> Vec<f64> {
-        let mut out = vec![0.0; b.ncols()];
-        csr_mul_transpose(b, q, &mut out);
-        out
+        consistent_heat_load(b, q).unwrap()
     }
 
     #[test]
@@ -361,7 +375,7 @@ mod tests {
             .map(|j| rc_s * hs * if j == 0 || j == n - 1 { 0.5 } else { 1.0 } / dt)
             .collect();
         let mut t_s = t_old.clone();
-        let mut reference: Option<(f64, f64, Vec<f64>)> = None;
+        let mut heat_load = HeatLoad::new(distribution);
         for it in 0..200_000 {
             // Fluid: implicit in its own temperature, penalty towards T̃.
             let mut bt = [0.0];
@@ -371,19 +385,8 @@ mod tests {
             let t_f =
                 (a_old * t_f_old + inflow * t_in + a_pen * t_tilde) / (a_old + inflow + a_pen);
             let q = rc_f * (t_f - t_tilde) / eps;
-            // What HeatLoad does with a Transfer, on this hand-made B.
-            let (q0, rf, rs) = reference
-                .get_or_insert_with(|| (q, t_f, t_s.clone()))
-                .clone();
-            let load = match distribution {
-                HeatDistribution::Consistent => consistent(&b, &[q]),
-                HeatDistribution::Limited => {
-                    limited_heat_load_directed(&b, &[q], &[q0], &[rf], &rs).unwrap()
-                }
-                HeatDistribution::LimitedIterate => {
-                    limited_heat_load(&b, &[q], &[t_f], &t_s).unwrap()
-                }
-            };
+            // One step: the first sweep fixes the `limited` reference.
+            let load = heat_load.load(&b, &[q], &[t_f], &t_s).unwrap();
             // Rock: lumped capacity, conduction, the far end insulated;
             // tridiagonal solve (Thomas).
             let g = k / hs;
@@ -462,7 +465,7 @@ mod tests {
 
     #[test]
     fn heat_load_keeps_the_steps_first_temperatures() {
-        use crate::transfer::{FluidDomain, TransferOptions};
+        use crate::transfer::{FluidDomain, Transfer, TransferOptions};
         use tfsi_mesh::generate::{rectangle, Shape};
         // A 4 x 4 fluid grid over [0, 1]², a solid block over a corner of it
         // whose edges cut fluid cells.
@@ -475,6 +478,7 @@ mod tests {
         )
         .unwrap();
         let (nf, ns) = (transfer.n_fluid_dofs(), transfer.n_solid_nodes());
+        let b = transfer.matrix();
         let t_s0: Vec<f64> = solid.points.iter().map(|p| 350.0 + 40.0 * p[0]).collect();
         let t_f0: Vec<f64> = fluid.points.iter().map(|p| 330.0 + 30.0 * p[1]).collect();
         let q: Vec<f64> = (0..nf)
@@ -486,7 +490,7 @@ mod tests {
         // Consistent: Bᵀ q bit for bit.
         let mut c = HeatLoad::new(HeatDistribution::Consistent);
         assert_eq!(
-            c.load(&transfer, &q, &t_f1, &t_s1).unwrap(),
+            c.load(b, &q, &t_f1, &t_s1).unwrap(),
             transfer.backward(&q, 1).unwrap()
         );
         // Limited: the second sweep of a step is weighted by the first
@@ -499,16 +503,15 @@ mod tests {
             .map(|(i, v)| if i % 4 == 1 { -0.3 * v } else { 1.7 * v })
             .collect();
         let mut l = HeatLoad::new(HeatDistribution::Limited);
-        let first = l.load(&transfer, &q, &t_f0, &t_s0).unwrap();
-        let second = l.load(&transfer, &q1, &t_f1, &t_s1).unwrap();
-        let b = transfer.matrix();
+        let first = l.load(b, &q, &t_f0, &t_s0).unwrap();
+        let second = l.load(b, &q1, &t_f1, &t_s1).unwrap();
         assert_eq!(first, limited_heat_load(b, &q, &t_f0, &t_s0).unwrap());
         assert_eq!(
             second,
             limited_heat_load_directed(b, &q1, &q, &t_f0, &t_s0).unwrap()
         );
         let q2: Vec<f64> = q1.iter().map(|v| 2.0 * v).collect();
-        let doubled = l.load(&transfer, &q2, &t_f1, &t_s1).unwrap();
+        let doubled = l.load(b, &q2, &t_f1, &t_s1).unwrap();
         for (d, s) in doubled.iter().zip(&second) {
             assert!(
                 (d - 2.0 * s).abs() <= 1e-12 * s.abs().max(1.0),
@@ -517,13 +520,13 @@ mod tests {
         }
         assert_ne!(second, limited_heat_load(b, &q1, &t_f0, &t_s0).unwrap());
         l.start_step();
-        let next = l.load(&transfer, &q, &t_f1, &t_s1).unwrap();
+        let next = l.load(b, &q, &t_f1, &t_s1).unwrap();
         assert_eq!(next, limited_heat_load(b, &q, &t_f1, &t_s1).unwrap());
         assert_ne!(next, first);
         // Limited-iterate: every sweep its own.
         let mut it = HeatLoad::new(HeatDistribution::LimitedIterate);
-        it.load(&transfer, &q, &t_f0, &t_s0).unwrap();
-        assert_eq!(it.load(&transfer, &q, &t_f1, &t_s1).unwrap(), next);
+        it.load(b, &q, &t_f0, &t_s0).unwrap();
+        assert_eq!(it.load(b, &q, &t_f1, &t_s1).unwrap(), next);
         // Every variant puts the same total on the solid.
         let total = |v: &[f64]| v.iter().sum::<f64>();
         let expected = total(&transfer.backward(&q, 1).unwrap());

@@ -454,11 +454,14 @@ impl Transfer {
             let us: Vec<f64> = (0..ns).map(|j| solid_values[j * components + c]).collect();
             let mut bu = vec![0.0; nf];
             csr_mul(&self.op.b, &us, &mut bu);
-            let lumped: Vec<f64> = bu
-                .iter()
-                .zip(&self.op.weight)
-                .map(|(&b, &w)| if w > 0.0 { b / w } else { 0.0 })
-                .collect();
+            let lumped = |i: usize| {
+                let w = self.op.weight[i];
+                if w > 0.0 {
+                    bu[i] / w
+                } else {
+                    0.0
+                }
+            };
             match (&self.op.consistent, mode) {
                 (Some(sys), ForwardMode::Consistent) => {
                     // Restricted projection: left-out dofs do not enter the
@@ -466,11 +469,11 @@ impl Transfer {
                     let g = vec![0.0; sys.partition.fixed.len()];
                     let mut v = sys.solve(&bu, &g);
                     for &d in &sys.partition.fixed {
-                        v[d] = lumped[d];
+                        v[d] = lumped(d);
                     }
                     v
                 }
-                _ => lumped,
+                _ => (0..nf).map(lumped).collect(),
             }
         };
         let per_component: Vec<Vec<f64>> = (0..components).into_par_iter().map(project).collect();
