@@ -56,7 +56,7 @@ For i In {0 : 3}
   // patch at corner k: corner -> m_k -> centre -> m_{k-1} -> corner
   For k In {0 : 3}
     km = (k + 3) % 4;
-    cl = newcl;
+    cl = newll;
     Curve Loop(cl) = {l + k, l + 8 + k, -(l + 8 + km), -(l + 4 + km)};
     s = news; Plane Surface(s) = {cl};
     Transfinite Surface{s}; Recombine Surface{s};

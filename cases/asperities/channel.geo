@@ -132,7 +132,7 @@ If (skin == 1)
   surfs[] = {};
   For j In {0 : NY - 1}
     For i In {0 : NX - 1}
-      c = newcl;
+      c = newll;
       Curve Loop(c) = {hl[j * NX + i], vl[j * (NX + 1) + i + 1], -hl[(j + 1) * NX + i], -vl[j * (NX + 1) + i]};
       s = news; Plane Surface(s) = {c};
       Transfinite Surface{s};
