@@ -258,7 +258,9 @@ impl FluidConfig {
 }
 
 /// The penalised rigid obstacle of a standalone run:
-/// `shape = "box"` with `lower`, `upper`, or `shape = "disk"` with `centre`, `radius`.
+/// `shape = "box"` with `lower`, `upper`, `shape = "disk"` with `centre`,
+/// `radius`, or `shape = "polygons"` with `polygons`, a list of simple
+/// polygons (each a list of [x, y] vertices) whose union is the region.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObstacleConfig {
@@ -267,6 +269,7 @@ pub struct ObstacleConfig {
     pub upper: Option<[f64; 2]>,
     pub centre: Option<[f64; 2]>,
     pub radius: Option<f64>,
+    pub polygons: Option<Vec<Vec<[f64; 2]>>>,
     /// Velocity of the obstacle (expressions of x, y, z, t).
     #[serde(default)]
     pub velocity: [Expr; 2],
@@ -287,11 +290,15 @@ fn default_subdivisions() -> usize {
 pub enum ShapeKind {
     Box,
     Disk,
+    Polygons,
 }
 
 impl ObstacleConfig {
     /// The region, or a message naming the missing or extra key.
     pub fn geometry(&self) -> Result<ObstacleShape, String> {
+        if self.shape != ShapeKind::Polygons && self.polygons.is_some() {
+            return Err("`polygons` belongs to `shape = \"polygons\"`".into());
+        }
         match self.shape {
             ShapeKind::Box => {
                 if self.centre.is_some() || self.radius.is_some() {
@@ -323,13 +330,48 @@ impl ObstacleConfig {
                 }
                 Ok(ObstacleShape::Disk { centre, radius })
             }
+            ShapeKind::Polygons => {
+                if self.lower.is_some()
+                    || self.upper.is_some()
+                    || self.centre.is_some()
+                    || self.radius.is_some()
+                {
+                    return Err("a polygons obstacle takes only `polygons`".into());
+                }
+                let Some(polygons) = &self.polygons else {
+                    return Err("a polygons obstacle needs `polygons`".into());
+                };
+                if polygons.is_empty() {
+                    return Err("`polygons` is empty".into());
+                }
+                for (k, p) in polygons.iter().enumerate() {
+                    if p.len() < 3 {
+                        return Err(format!(
+                            "polygon {k} has {} vertices, at least 3 are needed",
+                            p.len()
+                        ));
+                    }
+                    if let Some(v) = p.iter().find(|v| !(v[0].is_finite() && v[1].is_finite())) {
+                        return Err(format!("polygon {k}: vertex {v:?} is not finite"));
+                    }
+                }
+                Ok(ObstacleShape::Polygons(polygons.clone()))
+            }
         }
     }
 }
 
 /// A penalised region of the plane.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum ObstacleShape {
-    Box { lower: [f64; 2], upper: [f64; 2] },
-    Disk { centre: [f64; 2], radius: f64 },
+    Box {
+        lower: [f64; 2],
+        upper: [f64; 2],
+    },
+    Disk {
+        centre: [f64; 2],
+        radius: f64,
+    },
+    /// The union of simple polygons (vertices in either orientation).
+    Polygons(Vec<Vec<[f64; 2]>>),
 }

@@ -18,6 +18,9 @@ impl ObstacleShape {
                 let (dx, dy) = (p[0] - centre[0], p[1] - centre[1]);
                 dx * dx + dy * dy <= radius * radius
             }
+            ObstacleShape::Polygons(ref polygons) => {
+                polygons.iter().any(|polygon| inside_polygon(polygon, p))
+            }
         }
     }
 
@@ -29,8 +32,37 @@ impl ObstacleShape {
                 [centre[0] - radius, centre[1] - radius],
                 [centre[0] + radius, centre[1] + radius],
             ),
+            ObstacleShape::Polygons(ref polygons) => {
+                let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+                for v in polygons.iter().flatten() {
+                    for d in 0..2 {
+                        lo[d] = lo[d].min(v[d]);
+                        hi[d] = hi[d].max(v[d]);
+                    }
+                }
+                (lo, hi)
+            }
         }
     }
+}
+
+/// Even-odd rule: a ray from `p` towards +x crosses the boundary of a simple
+/// polygon an odd number of times iff `p` is inside. Points on an edge may
+/// fall either way (a set of measure zero for the quadrature).
+fn inside_polygon(polygon: &[[f64; 2]], p: [f64; 2]) -> bool {
+    let mut inside = false;
+    let mut j = polygon.len() - 1;
+    for (i, a) in polygon.iter().enumerate() {
+        let b = polygon[j];
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let x = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
+            if p[0] < x {
+                inside = !inside;
+            }
+        }
+        j = i;
+    }
+    inside
 }
 
 /// Weights integral_{region} w_i dx per mesh node: each cell touching the
@@ -253,6 +285,79 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// A rectangle given as a polygon (either orientation) is the box, and
+    /// the weights of a union of disjoint polygons are the sums of theirs.
+    #[test]
+    fn polygon_weights_match_the_box_and_add_over_disjoint_polygons() {
+        let mesh = rectangle([0.0, 0.0], [2.0, 1.0], 8, 5, Shape::Quad).unwrap();
+        let space = Space::new(&mesh, None).unwrap();
+        let (lower, upper) = ([0.33, 0.21], [1.07, 0.64]);
+        let boxed = region_weights(&space, &ObstacleShape::Box { lower, upper }, 8);
+        let ring = vec![
+            [lower[0], lower[1]],
+            [upper[0], lower[1]],
+            [upper[0], upper[1]],
+            [lower[0], upper[1]],
+        ];
+        let reversed: Vec<_> = ring.iter().rev().copied().collect();
+        for polygon in [ring.clone(), reversed] {
+            let w = region_weights(&space, &ObstacleShape::Polygons(vec![polygon]), 8);
+            assert_eq!(w, boxed);
+        }
+        // Benchmark 4's bottom trapezoid and a triangle clear of it.
+        let trapezoid = vec![[0.2, 0.0], [0.8, 0.0], [0.6, 0.25], [0.4, 0.25]];
+        let triangle = vec![[1.2, 0.9], [1.9, 0.3], [1.9, 0.9]];
+        let one = region_weights(&space, &ObstacleShape::Polygons(vec![trapezoid.clone()]), 8);
+        let two = region_weights(&space, &ObstacleShape::Polygons(vec![triangle.clone()]), 8);
+        let both = region_weights(
+            &space,
+            &ObstacleShape::Polygons(vec![trapezoid.clone(), triangle.clone()]),
+            8,
+        );
+        for i in 0..both.len() {
+            assert!((both[i] - one[i] - two[i]).abs() < 1e-15, "node {i}");
+        }
+        // On triangles the lumping functions (sub-triangle hats) are a
+        // non-negative partition of unity, so nothing is clamped and the
+        // weights sum to the sub-sampled integral of the indicator, which
+        // tends to the polygons' area, 0.1 + 0.21 m^2, as the sub-cells
+        // shrink (first order: the cut sub-cells along the 3.7 m of edges).
+        // On quads the clamped negative Q2 integrals add a few per cent.
+        let mesh = rectangle([0.0, 0.0], [2.0, 1.0], 8, 5, Shape::Triangle).unwrap();
+        let space = Space::new(&mesh, None).unwrap();
+        let shape = ObstacleShape::Polygons(vec![trapezoid, triangle]);
+        let error = |s: usize| (region_weights(&space, &shape, s).iter().sum::<f64>() - 0.31).abs();
+        let (coarse, fine) = (error(8), error(32));
+        eprintln!("polygons' weights on triangles: area error {coarse:.2e} (8 sub-cells), {fine:.2e} (32)");
+        assert!(
+            fine < coarse / 3.0 && fine < 1e-3,
+            "area errors {coarse} -> {fine}"
+        );
+    }
+
+    #[test]
+    fn the_even_odd_rule_sees_a_concave_polygon() {
+        // An L: the unit square without its upper-right quarter.
+        let l = [
+            [0.0, 0.0],
+            [1.0, 0.0],
+            [1.0, 0.5],
+            [0.5, 0.5],
+            [0.5, 1.0],
+            [0.0, 1.0],
+        ];
+        for (p, inside) in [
+            ([0.25, 0.25], true),
+            ([0.75, 0.25], true),
+            ([0.25, 0.75], true),
+            ([0.75, 0.75], false),
+            ([1.5, 0.25], false),
+            ([-0.1, 0.5], false),
+        ] {
+            assert_eq!(inside_polygon(&l, p), inside, "{p:?}");
         }
     }
 

@@ -13,7 +13,8 @@
 //! shape = "quad"
 //! [fluid]                  # see `config::FluidConfig`
 //! ...
-//! [obstacle]               # optional penalised rigid body
+//! [obstacle]               # optional penalised rigid body: "box", "disk" or
+//!                          # "polygons" (polygons = [[[x, y], ...], ...])
 //! shape = "disk"
 //! centre = [0.2, 0.2]
 //! radius = 0.05

@@ -145,6 +145,42 @@ fn bad_expression_and_unknown_key_are_named() {
     assert!(msg.contains("conductivty"), "{msg}");
 }
 
+/// The same box given as `shape = "polygons"` runs the case to the bit,
+/// and a malformed polygon list is named.
+#[test]
+fn a_box_given_as_a_polygon_runs_the_same_case_and_bad_polygons_are_named() {
+    let case = CASE.replace("INFLOW", "4 * y * (0.25 - y) / 0.25^2");
+    let as_polygon = |polygons: &str| {
+        case.replace(
+            "shape = \"box\"\nlower = [0.4, 0.0]\nupper = [0.6, 0.1]",
+            &format!("shape = \"polygons\"\npolygons = {polygons}"),
+        )
+    };
+    let polygon = as_polygon("[[[0.4, 0.0], [0.6, 0.0], [0.6, 0.1], [0.4, 0.1]]]");
+    assert_ne!(polygon, case);
+    let (boxed, r) = run_case("box", &case);
+    r.unwrap();
+    let (poly, r) = run_case("polygon", &polygon);
+    r.unwrap();
+    let last = |dir: &std::path::Path| {
+        let mut files: Vec<_> = std::fs::read_dir(dir.join("out/fluid"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        files.sort();
+        std::fs::read(files.last().unwrap()).unwrap()
+    };
+    assert!(last(&boxed) == last(&poly), "the last VTU files differ");
+    for (polygons, expected) in [
+        ("[]", "`polygons` is empty"),
+        ("[[[0.4, 0.0], [0.6, 0.0]]]", "polygon 0 has 2 vertices"),
+    ] {
+        let (_, r) = run_case("bad-polygon", &as_polygon(polygons));
+        let msg = r.unwrap_err().to_string();
+        assert!(msg.contains(expected) && msg.contains("obstacle"), "{msg}");
+    }
+}
+
 const UNSTEADY: &str = r#"
     [material]
     density = 1.0
