@@ -67,8 +67,10 @@ pub struct TimeSettings {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverSettings {
-    /// Most Picard (Oseen) iterations per step.
+    /// Most nonlinear (Picard or Newton) iterations per step.
     pub max_nonlinear_iterations: usize,
+    /// How the convection term is linearised in each nonlinear iteration.
+    pub linearisation: Linearisation,
     /// Converged when the nonlinear residual is below this fraction of the
     /// right-hand side's norm.
     pub nonlinear_tolerance: f64,
@@ -92,6 +94,7 @@ impl Default for SolverSettings {
     fn default() -> Self {
         SolverSettings {
             max_nonlinear_iterations: 50,
+            linearisation: Linearisation::Picard,
             nonlinear_tolerance: 1e-9,
             divergence_factor: 1e8,
             refactor_ratio: 0.5,
@@ -100,6 +103,22 @@ impl Default for SolverSettings {
             viscous_dissipation: true,
         }
     }
+}
+
+/// The momentum equation's nonlinear iteration. Both converge to the same
+/// discrete solution (the residual is the full nonlinear one); they differ
+/// in the correction's matrix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Linearisation {
+    /// Oseen: advect with the current iterate, (u_k . grad) u. Contracts
+    /// linearly, at a rate that degrades as dt |grad u| grows.
+    #[default]
+    Picard,
+    /// Newton: adds (u . grad) u_k, the convection's full Jacobian, so the
+    /// velocity components are coupled (a larger LU); converges
+    /// quadratically near the solution.
+    Newton,
 }
 
 /// Conditions on one boundary tag. At most one velocity condition and at

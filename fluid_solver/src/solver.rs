@@ -14,7 +14,7 @@ use tfsi_mesh::sparse::zeros_written;
 use tfsi_mesh::{Expr, Mesh};
 use tfsi_protocol::FLUID_OUTPUT_FIELDS;
 
-use crate::config::{FluidConfig, Scheme, ThermalCondition, VelocityCondition};
+use crate::config::{FluidConfig, Linearisation, Scheme, ThermalCondition, VelocityCondition};
 use crate::space::{Space, NN, NP};
 use crate::system::{
     momentum_nodes, Blocks, Factored, MomentumColumns, ReducedSystem, RetiredFactors, ScalarColumns,
@@ -336,11 +336,12 @@ impl FluidSolver {
         let (momentum, (energy, constant)) = rayon::join(
             || {
                 let started = Instant::now();
-                let system = ReducedSystem::new(
-                    &MomentumColumns(&space),
-                    &fixed_dofs,
-                    Some(&momentum_nodes(&space)),
-                );
+                let columns = MomentumColumns {
+                    space: &space,
+                    newton: config.solver.linearisation == Linearisation::Newton,
+                };
+                let system =
+                    ReducedSystem::new(&columns, &fixed_dofs, Some(&momentum_nodes(&space)));
                 (system, started.elapsed().as_secs_f64())
             },
             || {
@@ -960,10 +961,13 @@ impl FluidSolver {
         let penalised = diag.iter().any(|&d| d > 0.0);
         let mut refined = !penalised;
         let mut node_values = vec![0.0; base.len()];
+        let newton = self.config.solver.linearisation == Linearisation::Newton;
         let sys = &self.momentum;
         for it in 0..=max_it {
             let t0 = Instant::now();
-            // Picard: advect with the current iterate.
+            // Picard: advect with the current iterate. Its matrix gives the
+            // residual in either linearisation (A(x) x is the full nonlinear
+            // operator, convection included).
             let conv = self.convection(&x[..n], &x[n..2 * n]);
             for ((v, b0), c) in node_values.iter_mut().zip(&base).zip(&conv) {
                 *v = b0 + rho * c;
@@ -972,6 +976,7 @@ impl FluidSolver {
                 node: &node_values,
                 diag: &diag,
                 div: [&self.div[0], &self.div[1]],
+                reaction: None,
             };
             let values = sys.values(&blocks);
             let rhs = sys.reduced_rhs(&blocks, &b, g);
@@ -987,6 +992,11 @@ impl FluidSolver {
                 ));
             }
             let first = *first_residual.get_or_insert(rn);
+            tracing::debug!(
+                "fluid: step {step} momentum iteration {it}: residual {:.3e} relative{}",
+                rn / bn,
+                if stale { " (stale factors)" } else { "" }
+            );
             if it > 0 {
                 if rn <= tol * bn && refined {
                     let velocity = (0..n).flat_map(|i| [x[i], x[n + i]]).collect();
@@ -1043,14 +1053,30 @@ impl FluidSolver {
                     .take()
                     .and_then(|old| Arc::try_unwrap(old).ok())
                     .or_else(|| self.retired_momentum_lu.take());
-                *lu = Some(Arc::new(sys.factor(&values, storage).map_err(
-                    |reason| FluidError::Solve {
+                // Newton factorises the Jacobian: Picard's matrix plus the
+                // reaction of the iterate's gradient.
+                let jacobian;
+                let matrix = if newton {
+                    let reaction = self.reaction(rho, &x[..n], &x[n..2 * n]);
+                    jacobian = sys.values(&Blocks {
+                        reaction: Some([
+                            [&reaction[0][0], &reaction[0][1]],
+                            [&reaction[1][0], &reaction[1][1]],
+                        ]),
+                        ..blocks
+                    });
+                    &jacobian
+                } else {
+                    &values
+                };
+                *lu = Some(Arc::new(sys.factor(matrix, storage).map_err(|reason| {
+                    FluidError::Solve {
                         step,
                         time: t_new,
                         field: "momentum",
                         reason,
-                    },
-                )?));
+                    }
+                })?));
                 report.factor_seconds += t1.elapsed().as_secs_f64();
                 report.factorisations += 1;
                 stale = false;
@@ -1118,6 +1144,58 @@ impl FluidSolver {
             for a in 0..nn {
                 for b in 0..nn {
                     out[pos[a * NN + b]] += k[a * NN + b];
+                }
+            }
+        }
+        out
+    }
+
+    /// Newton's reaction blocks rho int w_a w_b d u_c / d x_d on the
+    /// pattern, `[c][d]`, for the iterate (ux, uy) given per node.
+    fn reaction(&self, rho: f64, ux: &[f64], uy: &[f64]) -> [[Vec<f64>; 2]; 2] {
+        let s = &self.space;
+        let locals: Vec<[[f64; NN * NN]; 4]> = s
+            .cells
+            .par_iter()
+            .zip(&s.geometry)
+            .enumerate()
+            .map(|(ci, (c, g))| {
+                let r = s.reference(ci);
+                let nn = r.n_nodes;
+                let mut k = [[0.0; NN * NN]; 4];
+                for q in 0..r.n_points {
+                    // grad[c][d] = d u_c / d x_d at the point.
+                    let mut grad = [[0.0; 2]; 2];
+                    for a in 0..nn {
+                        for d in 0..2 {
+                            grad[0][d] += ux[c[a]] * g.grad[q][a][d];
+                            grad[1][d] += uy[c[a]] * g.grad[q][a][d];
+                        }
+                    }
+                    for a in 0..nn {
+                        let na = rho * r.shape[q][a] * g.jxw[q];
+                        for b in 0..nn {
+                            let nab = na * r.shape[q][b];
+                            for (block, kb) in k.iter_mut().enumerate() {
+                                kb[a * NN + b] += nab * grad[block / 2][block % 2];
+                            }
+                        }
+                    }
+                }
+                k
+            })
+            .collect();
+        let nnz = s.pattern.nnz();
+        let mut out: [[Vec<f64>; 2]; 2] =
+            std::array::from_fn(|_| std::array::from_fn(|_| vec![0.0; nnz]));
+        for (ci, (pos, k)) in s.cell_positions.iter().zip(&locals).enumerate() {
+            let nn = s.reference(ci).n_nodes;
+            for (block, kb) in k.iter().enumerate() {
+                let target = &mut out[block / 2][block % 2];
+                for a in 0..nn {
+                    for b in 0..nn {
+                        target[pos[a * NN + b]] += kb[a * NN + b];
+                    }
                 }
             }
         }
@@ -1286,6 +1364,7 @@ impl FluidSolver {
             node: &values,
             diag: &diag,
             div: [&[], &[]],
+            reaction: None,
         };
         let sys = &self.energy;
         let values = sys.values(&blocks);

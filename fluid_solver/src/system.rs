@@ -17,6 +17,13 @@ pub enum Source {
     /// position; `diag` is the node when the entry is on the diagonal (so the
     /// lumped penalty is added there), `u32::MAX` otherwise.
     Node { pos: u32, diag: u32 },
+    /// The same entry in the velocity block of component `comp` under the
+    /// Newton linearisation, which adds that component's own reaction term
+    /// rho int w_a w_b d u_comp / d x_comp.
+    NewtonNode { comp: u8, pos: u32, diag: u32 },
+    /// Newton's coupling of the components: the entry of row component
+    /// `row` and column component 1 - `row`, rho int w_a w_b d u_row / d x_(1-row).
+    NewtonCross { row: u8, pos: u32 },
     /// Divergence entry -int psi_q d w_j / d x_c, stored at the pattern
     /// position of (pressure node, velocity node).
     Div { comp: u8, pos: u32 },
@@ -27,19 +34,33 @@ pub struct Blocks<'a> {
     pub node: &'a [f64],
     pub diag: &'a [f64],
     pub div: [&'a [f64]; 2],
+    /// Newton's reaction blocks rho int w_a w_b d u_c / d x_d, indexed
+    /// `[c][d]`, on the node pattern; `None` gives Picard's matrix (the
+    /// Newton sources then read zero).
+    pub reaction: Option<[[&'a [f64]; 2]; 2]>,
 }
 
 impl Source {
     #[inline]
     fn eval(self, b: &Blocks) -> f64 {
+        let with_diag = |v: f64, diag: u32| {
+            if diag != u32::MAX {
+                v + b.diag[diag as usize]
+            } else {
+                v
+            }
+        };
         match self {
-            Source::Node { pos, diag } => {
-                let v = b.node[pos as usize];
-                if diag != u32::MAX {
-                    v + b.diag[diag as usize]
-                } else {
-                    v
-                }
+            Source::Node { pos, diag } => with_diag(b.node[pos as usize], diag),
+            Source::NewtonNode { comp, pos, diag } => {
+                let (c, p) = (comp as usize, pos as usize);
+                let reaction = b.reaction.map_or(0.0, |r| r[c][c][p]);
+                with_diag(b.node[p] + reaction, diag)
+            }
+            Source::NewtonCross { row, pos } => {
+                let r = row as usize;
+                b.reaction
+                    .map_or(0.0, |blocks| blocks[r][1 - r][pos as usize])
             }
             Source::Div { comp, pos } => b.div[comp as usize][pos as usize],
         }
@@ -260,43 +281,55 @@ pub trait Columns {
 }
 
 /// Columns of the momentum-continuity matrix over the unknowns
-/// [u_x (nodes), u_y (nodes), p (vertices)].
-pub struct MomentumColumns<'a>(pub &'a Space);
+/// [u_x (nodes), u_y (nodes), p (vertices)]. With `newton` the velocity
+/// components are coupled (the Jacobian of the convection term); Picard's
+/// matrix has no x-y blocks and a sparser factorisation.
+pub struct MomentumColumns<'a> {
+    pub space: &'a Space,
+    pub newton: bool,
+}
 
 impl Columns for MomentumColumns<'_> {
     fn n_columns(&self) -> usize {
-        2 * self.0.n_dofs + self.0.n_pressure()
+        2 * self.space.n_dofs + self.space.n_pressure()
     }
 
     fn n_entries(&self) -> usize {
-        let space = self.0;
+        let space = self.space;
         let divergence = space
             .pattern
             .row_idx
             .iter()
             .filter(|&&i| space.pressure_index[i] != usize::MAX)
             .count();
-        // Both velocity blocks, the divergence below them and its transpose.
-        2 * space.pattern.row_idx.len() + 4 * divergence
+        let velocity_blocks = if self.newton { 4 } else { 2 };
+        // The velocity blocks, the divergence below them and its transpose.
+        velocity_blocks * space.pattern.row_idx.len() + 4 * divergence
     }
 
     fn column(&self, j: usize, out: &mut Vec<(usize, Source)>) {
-        let space = self.0;
+        let space = self.space;
         let n = space.n_dofs;
         let pat = &space.pattern;
         if j < 2 * n {
             let (c, node) = ((j / n) as u8, j % n);
             let range = pat.col_ptr[node]..pat.col_ptr[node + 1];
-            for k in range.clone() {
-                let i = pat.row_idx[k];
-                let diag = if i == node { node as u32 } else { u32::MAX };
-                out.push((
-                    c as usize * n + i,
-                    Source::Node {
-                        pos: k as u32,
-                        diag,
-                    },
-                ));
+            // Rows in increasing order: the u_x block's, then the u_y block's.
+            for row in 0..2u8 {
+                if row != c && !self.newton {
+                    continue;
+                }
+                for k in range.clone() {
+                    let i = pat.row_idx[k];
+                    let diag = if i == node { node as u32 } else { u32::MAX };
+                    let pos = k as u32;
+                    let source = match (self.newton, row == c) {
+                        (false, _) => Source::Node { pos, diag },
+                        (true, true) => Source::NewtonNode { comp: c, pos, diag },
+                        (true, false) => Source::NewtonCross { row, pos },
+                    };
+                    out.push((row as usize * n + i, source));
+                }
             }
             // Continuity rows: pressure test functions at vertex nodes i.
             for k in range {

@@ -2,7 +2,7 @@
 
 mod common;
 use common::*;
-use tfsi_fluid::PenaltyData;
+use tfsi_fluid::{FluidSolver, PenaltyData};
 use tfsi_mesh::generate::Shape;
 
 /// Plane Poiseuille flow, u = U 4y(H-y)/H^2, dp/dx = -8 mu U / H^2: in the
@@ -171,7 +171,24 @@ const GHIA_V: [(f64, f64); 17] = [
 ];
 
 fn cavity(n: usize, shape: Shape) -> (f64, f64) {
-    let cfg = r#"
+    let (du, dv, _, _) = cavity_with(n, shape, "picard", 0.5);
+    (du, dv)
+}
+
+/// The Re = 100 cavity with the given linearisation and refactorisation
+/// ratio: deviations from Ghia (u, v), the nonlinear iterations, and the
+/// solver (for its fields).
+fn cavity_with(
+    n: usize,
+    shape: Shape,
+    linearisation: &str,
+    refactor_ratio: f64,
+) -> (f64, f64, usize, FluidSolver) {
+    let cfg = format!(
+        r#"
+        [solver]
+        linearisation = "{linearisation}"
+        refactor_ratio = {refactor_ratio}
         [material]
         density = 1.0
         viscosity = 0.01
@@ -181,8 +198,9 @@ fn cavity(n: usize, shape: Shape) -> (f64, f64) {
         scheme = "steady"
         [boundary.top]
         velocity = [1, 0]
-        "#;
-    let mut f = solver_on(cfg, [0.0, 0.0], [1.0, 1.0], n, n, shape);
+        "#
+    );
+    let mut f = solver_on(&cfg, [0.0, 0.0], [1.0, 1.0], n, n, shape);
     let r = f.advance(1.0, &PenaltyData::none(f.n_nodes())).unwrap();
     let mut du: f64 = 0.0;
     let mut dv: f64 = 0.0;
@@ -194,8 +212,40 @@ fn cavity(n: usize, shape: Shape) -> (f64, f64) {
     for &(x, v) in &GHIA_V {
         dv = dv.max((f.sample([x, 0.5]).unwrap().velocity[1] - v).abs());
     }
-    eprintln!("cavity Re=100 {n}x{n} {shape:?}: max |u - Ghia| = {du:.4}, max |v - Ghia| = {dv:.4}, {} Picard iterations", r.picard_iterations);
-    (du, dv)
+    eprintln!("cavity Re=100 {n}x{n} {shape:?} {linearisation}, refactor ratio {refactor_ratio}: max |u - Ghia| = {du:.4}, max |v - Ghia| = {dv:.4}, {} nonlinear iterations, {} factorisations", r.picard_iterations, r.factorisations);
+    (du, dv, r.picard_iterations, f)
+}
+
+/// Newton's iteration solves the same discrete problem as Picard's (the
+/// residual is the same nonlinear one; only the correction's matrix adds
+/// the convection's Jacobian): the two cavity solutions agree to the
+/// nonlinear tolerance, both match Ghia, and with a fresh matrix at
+/// (nearly) every iteration Newton's quadratic convergence needs at most
+/// half the iterations of Picard's linear contraction.
+#[test]
+fn newton_solves_the_cavity_picard_solves_in_fewer_iterations() {
+    // Refactorise unless an iteration reduced the residual 100-fold.
+    let (du_p, dv_p, its_p, picard) = cavity_with(32, Shape::Quad, "picard", 0.01);
+    let (du_n, dv_n, its_n, newton) = cavity_with(32, Shape::Quad, "newton", 0.01);
+    assert!(
+        du_n < 0.01 && dv_n < 0.01,
+        "Newton against Ghia: u {du_n}, v {dv_n}"
+    );
+    assert!((du_n - du_p).abs() < 1e-6 && (dv_n - dv_p).abs() < 1e-6);
+    let (up, un) = (picard.velocity(), newton.velocity());
+    let diff = up
+        .iter()
+        .zip(un)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        diff < 1e-7,
+        "Picard and Newton velocities differ by {diff} (lid speed 1)"
+    );
+    assert!(
+        2 * its_n <= its_p,
+        "Newton took {its_n} iterations, Picard {its_p}"
+    );
 }
 
 /// Lid-driven cavity at Re = 100 on 32 x 32 Q2 cells (65 x 65 velocity
