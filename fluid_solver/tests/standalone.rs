@@ -304,3 +304,31 @@ fn wrong_penalty_sizes_and_bad_steps_are_rejected() {
     ));
     assert!(matches!(f.restore(), Err(FluidError::NoCheckpoint)));
 }
+
+/// The committed standalone case of benchmark 4's flow stays valid: it
+/// parses, its mesh loads, and its four rock polygons' weights sum to their
+/// area, 2 x 0.1 + 2 x 0.08 m^2, within 0.5 % (the sub-sampled rule on the
+/// cut cells and the clamped negative Q2 integrals: 0.25 % on this grid).
+#[test]
+fn benchmark_4_flow_alone_case_is_valid_and_covers_the_rocks() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../cases/asperities/flow_alone.toml");
+    let p = path.clone();
+    let cfg = std::thread::Builder::new()
+        .stack_size(8 << 20)
+        .spawn(move || tfsi_fluid::run::RunConfig::from_file(&p))
+        .unwrap()
+        .join()
+        .unwrap()
+        .unwrap();
+    let mesh = cfg.mesh.load(path.parent().unwrap()).unwrap();
+    let space = tfsi_fluid::space::Space::new(&mesh, None).unwrap();
+    let obstacle = cfg.obstacle.expect("the case has the rocks");
+    let shape = obstacle.geometry().unwrap();
+    let area: f64 = region_weights(&space, &shape, obstacle.subdivisions)
+        .iter()
+        .sum();
+    let rocks = 2.0 * 0.1 + 2.0 * 0.08;
+    eprintln!("flow_alone.toml: rock weights {area:.6} m^2, area {rocks} m^2");
+    assert!((area - rocks).abs() < 5e-3 * rocks, "{area} vs {rocks}");
+}
