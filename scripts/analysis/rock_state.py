@@ -1,0 +1,75 @@
+"""Benchmark 4's rocks at given times, from a coupled run's VTU output: the
+rock's coldest node (and where), how many nodes lie below the water's
+323 K, below 273 K and above the 473 K walls, the most tensile and most
+compressive in-plane normal stress (cell values), the mean vertical motion
+of the bottom rocks' top faces (y = 0.25 m), and the heat out of the rocks
+(steps.csv). These are the quantities of docs/benchmarks/asperities.md's
+skin-grid tables.
+
+    python3 scripts/analysis/rock_state.py RUN_DIR [t ...]   (default 1 2 3 4)
+
+Needs meshio and numpy; a time without a VTU is reported as missing.
+"""
+
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "figures"))
+import tfsi_out as T  # noqa: E402
+
+T_WATER, T_FREEZE, T_WALL = 323.0, 273.0, 473.0
+Y_BOTTOM_TOPS = 0.25
+
+
+def rock_row(run, t):
+    try:
+        m = T.at_time(run, "solid", t)
+    except SystemExit:
+        return None
+    temp = np.asarray(m.point_data["temperature"])
+    k = int(temp.argmin())
+    stress = np.vstack([np.asarray(b) for b in m.cell_data["stress"]])[:, :2]
+    d = np.asarray(m.point_data["displacement"])
+    top = np.abs(m.points[:, 1] - Y_BOTTOM_TOPS) < 1e-9
+    return {
+        "t": t,
+        "T_min": temp.min(),
+        "where": (m.points[k, 0], m.points[k, 1]),
+        "below_water": int((temp < T_WATER).sum()),
+        "below_freezing": int((temp < T_FREEZE).sum()),
+        "above_wall": int((temp > T_WALL).sum()),
+        "nodes": len(temp),
+        "tension": stress.max(),
+        "compression": stress.min(),
+        "tops_dy": d[top, 1].mean(),
+    }
+
+
+def main(run, *times):
+    times = [float(t) for t in times] or [1.0, 2.0, 3.0, 4.0]
+    s = T.steps(run)
+    print(f"{run}: {len(s['iterations'])} steps, {s['iterations'].mean():.2f} coupling iterations "
+          f"per step (max {s['iterations'].max()}), unconverged {(~s['converged']).sum()}")
+    print("| t [s] | rock min T [K] (where) | nodes < 323 / < 273 / > 473 K (of all) | "
+          "most tensile / compressive stress [MPa] | bottom tops' mean vertical motion [um] | "
+          "heat out of the rocks [W/m] |")
+    print("|---|---|---|---|---|---|")
+    for t in times:
+        r = rock_row(run, t)
+        if r is None:
+            print(f"| {t:g} | missing | | | | |")
+            continue
+        i = int(np.argmin(np.abs(s["time"] - t)))
+        heat = -s["heat_rate"][i] if abs(s["time"][i] - t) < 1e-6 else float("nan")
+        print(f"| {t:g} | {r['T_min']:.2f} ({r['where'][0]:.3f}, {r['where'][1]:.3f} m) | "
+              f"{r['below_water']} / {r['below_freezing']} / {r['above_wall']} (of {r['nodes']}) | "
+              f"{r['tension'] / 1e6:.3f} / {r['compression'] / 1e6:.3f} | {r['tops_dy'] * 1e6:.2f} | "
+              f"{heat:.3g} |")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        raise SystemExit(__doc__)
+    main(*sys.argv[1:])
