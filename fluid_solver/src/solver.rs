@@ -1109,44 +1109,29 @@ impl FluidSolver {
     /// advecting field (ux, uy) given per node.
     fn convection(&self, ux: &[f64], uy: &[f64]) -> Vec<f64> {
         let s = &self.space;
-        let locals: Vec<[f64; NN * NN]> = s
-            .cells
-            .par_iter()
-            .zip(&s.geometry)
-            .enumerate()
-            .map(|(ci, (c, g))| {
-                let r = s.reference(ci);
-                let nn = r.n_nodes;
-                let mut k = [0.0; NN * NN];
-                for q in 0..r.n_points {
-                    let (mut wx, mut wy) = (0.0, 0.0);
-                    for a in 0..nn {
-                        wx += r.shape[q][a] * ux[c[a]];
-                        wy += r.shape[q][a] * uy[c[a]];
-                    }
-                    let mut adv = [0.0; NN];
-                    for b in 0..nn {
-                        adv[b] = g.jxw[q] * (wx * g.grad[q][b][0] + wy * g.grad[q][b][1]);
-                    }
-                    for a in 0..nn {
-                        let na = r.shape[q][a];
-                        for b in 0..nn {
-                            k[a * NN + b] += na * adv[b];
-                        }
-                    }
+        let [out] = s.assemble_blocks(|ci| {
+            let (c, g, r) = (&s.cells[ci], &s.geometry[ci], s.reference(ci));
+            let nn = r.n_nodes;
+            let mut k = [0.0; NN * NN];
+            for q in 0..r.n_points {
+                let (mut wx, mut wy) = (0.0, 0.0);
+                for a in 0..nn {
+                    wx += r.shape[q][a] * ux[c[a]];
+                    wy += r.shape[q][a] * uy[c[a]];
                 }
-                k
-            })
-            .collect();
-        let mut out = vec![0.0; s.pattern.nnz()];
-        for (ci, (pos, k)) in s.cell_positions.iter().zip(&locals).enumerate() {
-            let nn = s.reference(ci).n_nodes;
-            for a in 0..nn {
+                let mut adv = [0.0; NN];
                 for b in 0..nn {
-                    out[pos[a * NN + b]] += k[a * NN + b];
+                    adv[b] = g.jxw[q] * (wx * g.grad[q][b][0] + wy * g.grad[q][b][1]);
+                }
+                for a in 0..nn {
+                    let na = r.shape[q][a];
+                    for b in 0..nn {
+                        k[a * NN + b] += na * adv[b];
+                    }
                 }
             }
-        }
+            [k]
+        });
         out
     }
 
@@ -1154,52 +1139,32 @@ impl FluidSolver {
     /// pattern, `[c][d]`, for the iterate (ux, uy) given per node.
     fn reaction(&self, rho: f64, ux: &[f64], uy: &[f64]) -> [[Vec<f64>; 2]; 2] {
         let s = &self.space;
-        let locals: Vec<[[f64; NN * NN]; 4]> = s
-            .cells
-            .par_iter()
-            .zip(&s.geometry)
-            .enumerate()
-            .map(|(ci, (c, g))| {
-                let r = s.reference(ci);
-                let nn = r.n_nodes;
-                let mut k = [[0.0; NN * NN]; 4];
-                for q in 0..r.n_points {
-                    // grad[c][d] = d u_c / d x_d at the point.
-                    let mut grad = [[0.0; 2]; 2];
-                    for a in 0..nn {
-                        for d in 0..2 {
-                            grad[0][d] += ux[c[a]] * g.grad[q][a][d];
-                            grad[1][d] += uy[c[a]] * g.grad[q][a][d];
-                        }
-                    }
-                    for a in 0..nn {
-                        let na = rho * r.shape[q][a] * g.jxw[q];
-                        for b in 0..nn {
-                            let nab = na * r.shape[q][b];
-                            for (block, kb) in k.iter_mut().enumerate() {
-                                kb[a * NN + b] += nab * grad[block / 2][block % 2];
-                            }
-                        }
+        let [xx, xy, yx, yy] = s.assemble_blocks(|ci| {
+            let (c, g, r) = (&s.cells[ci], &s.geometry[ci], s.reference(ci));
+            let nn = r.n_nodes;
+            let mut k = [[0.0; NN * NN]; 4];
+            for q in 0..r.n_points {
+                // grad[c][d] = d u_c / d x_d at the point.
+                let mut grad = [[0.0; 2]; 2];
+                for a in 0..nn {
+                    for d in 0..2 {
+                        grad[0][d] += ux[c[a]] * g.grad[q][a][d];
+                        grad[1][d] += uy[c[a]] * g.grad[q][a][d];
                     }
                 }
-                k
-            })
-            .collect();
-        let nnz = s.pattern.nnz();
-        let mut out: [[Vec<f64>; 2]; 2] =
-            std::array::from_fn(|_| std::array::from_fn(|_| vec![0.0; nnz]));
-        for (ci, (pos, k)) in s.cell_positions.iter().zip(&locals).enumerate() {
-            let nn = s.reference(ci).n_nodes;
-            for (block, kb) in k.iter().enumerate() {
-                let target = &mut out[block / 2][block % 2];
                 for a in 0..nn {
+                    let na = rho * r.shape[q][a] * g.jxw[q];
                     for b in 0..nn {
-                        target[pos[a * NN + b]] += kb[a * NN + b];
+                        let nab = na * r.shape[q][b];
+                        for (block, kb) in k.iter_mut().enumerate() {
+                            kb[a * NN + b] += nab * grad[block / 2][block % 2];
+                        }
                     }
                 }
             }
-        }
-        out
+            k
+        });
+        [[xx, xy], [yx, yy]]
     }
 
     fn remove_mean_pressure(&self, p: &mut [f64]) {

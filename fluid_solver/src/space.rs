@@ -353,6 +353,30 @@ pub struct Space {
 }
 
 impl Space {
+    /// `B` matrices on the node pattern from per-cell blocks: `local(c)` is
+    /// cell c's `B` element matrices (row a, column b at `a * NN + b`),
+    /// computed for all cells in parallel, then summed into place.
+    pub fn assemble_blocks<const B: usize>(
+        &self,
+        local: impl Fn(usize) -> [[f64; NN * NN]; B] + Sync + Send,
+    ) -> [Vec<f64>; B] {
+        let locals: Vec<[[f64; NN * NN]; B]> =
+            (0..self.cells.len()).into_par_iter().map(local).collect();
+        let nnz = self.pattern.nnz();
+        let mut out: [Vec<f64>; B] = std::array::from_fn(|_| vec![0.0; nnz]);
+        for (ci, (pos, blocks)) in self.cell_positions.iter().zip(&locals).enumerate() {
+            let nn = self.reference(ci).n_nodes;
+            for (target, k) in out.iter_mut().zip(blocks) {
+                for a in 0..nn {
+                    for b in 0..nn {
+                        target[pos[a * NN + b]] += k[a * NN + b];
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// Build from a mesh of Quad4/Quad9 and/or Tri3/Tri6 cells; `periodic`
     /// = (master, slave) boundary names whose nodes are identified by a
     /// translation.
