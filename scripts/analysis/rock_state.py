@@ -8,7 +8,9 @@ skin-grid tables.
 
     python3 scripts/analysis/rock_state.py RUN_DIR [t ...]   (default 1 2 3 4)
 
-Needs meshio and numpy; a time without a VTU is reported as missing.
+Needs meshio and numpy; a time without a VTU is reported as missing. RUN_DIR
+may also be a `coordinator replay --export` folder (every step's state, no
+stresses) with the run's steps.csv copied into it.
 """
 
 import os
@@ -30,7 +32,9 @@ def rock_row(run, t):
         return None
     temp = np.asarray(m.point_data["temperature"])
     k = int(temp.argmin())
-    stress = np.vstack([np.asarray(b) for b in m.cell_data["stress"]])[:, :2]
+    # `coordinator replay --export` writes no stresses.
+    stress = (np.vstack([np.asarray(b) for b in m.cell_data["stress"]])[:, :2]
+              if "stress" in m.cell_data else np.full((1, 2), np.nan))
     d = np.asarray(m.point_data["displacement"])
     top = np.abs(m.points[:, 1] - Y_BOTTOM_TOPS) < 1e-9
     return {
