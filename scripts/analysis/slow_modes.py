@@ -17,12 +17,15 @@ its water (fraction 0), cut (between 0 and 1) and covered (1) values. The
 plateau ends at the first sweep with the velocity's relative residual
 below 0.5. Benchmark 4 only (the rock polygons are built in).
 """
-import json
+import os
 import struct
 import sys
 
 import numpy as np
 from mcap.reader import make_reader
+
+sys.path.insert(0, os.path.dirname(__file__))
+from sweep_phases import iteration_residuals, plateau_end  # noqa: E402
 
 # Benchmark 4's rocks (cases/asperities/asperities.geo), counter-clockwise.
 ROCKS = [
@@ -113,9 +116,8 @@ def main(run, *args):
                 v = np.frombuffer(msg.data, "<f8", n, 48).reshape(-1, comps)
                 frames.setdefault((p, field), {}).setdefault(step, {})[it] = v
             elif t == "/tfsi/iteration":
-                d = json.loads(msg.data)
-                residuals.setdefault(d["step"], []).append(
-                    {r["field"]: r["relative"] for r in d["residuals"]})
+                step, r = iteration_residuals(msg.data)
+                residuals.setdefault(step, []).append(r)
     where = {}
     for p, (pts, cells, space) in meshes.items():
         if space == "cell" or space.startswith("P0") or space.startswith("Q0"):
@@ -131,9 +133,7 @@ def main(run, *args):
         shares, corner_shares, class_shares, class_counts, used = [], [], [], [], 0
         fraction = frames.get((p, "solid_fraction"), {})
         for step, its in sorted(by_step.items()):
-            h = residuals.get(step, [])
-            u = np.array([x.get("velocity", 0.0) for x in h])
-            k = int(np.argmax(u < 0.5)) if (u < 0.5).any() else len(u)
+            k = plateau_end([x.get("velocity", 0.0) for x in residuals.get(step, [])])
             last = sorted(its)
             if len(last) - k < 3:
                 continue

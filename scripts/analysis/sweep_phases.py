@@ -19,15 +19,27 @@ import numpy as np
 from mcap.reader import make_reader
 
 
+def iteration_residuals(data):
+    """(step, {field: relative residual}) of one `/tfsi/iteration` message."""
+    d = json.loads(data)
+    return d["step"], {r["field"]: r["relative"] for r in d["residuals"]}
+
+
 def histories(run):
     """{step: [{field: relative residual}, ...]} in sweep order."""
     hist = {}
     with open(f"{run}/run.mcap", "rb") as f:
         for _, channel, message in make_reader(f).iter_messages(topics=["/tfsi/iteration"]):
-            d = json.loads(message.data)
-            hist.setdefault(d["step"], []).append(
-                {r["field"]: r["relative"] for r in d["residuals"]})
+            step, residuals = iteration_residuals(message.data)
+            hist.setdefault(step, []).append(residuals)
     return hist
+
+
+def plateau_end(velocity):
+    """The first sweep whose velocity relative residual is below 0.5 (the
+    number of sweeps if none is)."""
+    u = np.asarray(velocity)
+    return int(np.argmax(u < 0.5)) if (u < 0.5).any() else len(u)
 
 
 def main(runs):
@@ -36,7 +48,7 @@ def main(runs):
         for _, h in sorted(histories(run).items()):
             u = np.array([x["velocity"] for x in h])
             t = np.array([x["temperature"] for x in h])
-            k = int(np.argmax(u < 0.5)) if (u < 0.5).any() else len(u)
+            k = plateau_end(u)
             plateau.append(k)
             sweeps.append(len(h))
             if len(h) - k >= 3:
