@@ -267,6 +267,62 @@ impl Mesh {
         blocks
     }
 
+    /// Tag every exterior facet that no boundary tag of the mesh covers with
+    /// a new tag named `name`, and return how many there are. A Gmsh file that
+    /// names only the clamped base of a body can so name the rest of its
+    /// surface (the wetted faces) for a boundary condition, without a new mesh.
+    pub fn name_untagged_boundary(&mut self, name: &str) -> Result<usize, MeshError> {
+        if self.boundary_names.contains_key(name) {
+            return Err(MeshError::Invalid(format!(
+                "`untagged_boundary = \"{name}\"`: the mesh already has a boundary of that name"
+            )));
+        }
+        // Facets are compared by their sorted vertices, so a file's linear
+        // facets match the facets of its cells whatever their node order.
+        let key = |kind: CellKind, nodes: &[usize]| {
+            let mut v = nodes[..kind.n_vertices()].to_vec();
+            v.sort_unstable();
+            v
+        };
+        let tagged: std::collections::HashSet<Vec<usize>> = self
+            .facets
+            .iter()
+            .flat_map(|b| b.iter().map(move |(n, _)| key(b.kind, n)))
+            .collect();
+        let tag = self
+            .facets
+            .iter()
+            .flat_map(|b| b.tags.iter().copied())
+            .chain(self.boundary_names.values().copied())
+            .max()
+            .unwrap_or(0)
+            + 1;
+        let mut count = 0;
+        for block in self.exterior_facets() {
+            for (nodes, _) in block.iter() {
+                if tagged.contains(&key(block.kind, nodes)) {
+                    continue;
+                }
+                match self.facets.iter_mut().find(|b| b.kind == block.kind) {
+                    Some(b) => b.push(nodes, tag),
+                    None => {
+                        let mut b = CellBlock::new(block.kind);
+                        b.push(nodes, tag);
+                        self.facets.push(b);
+                    }
+                }
+                count += 1;
+            }
+        }
+        if count == 0 {
+            return Err(MeshError::Invalid(format!(
+                "`untagged_boundary = \"{name}\"`: every exterior facet of the mesh already has a boundary tag"
+            )));
+        }
+        self.boundary_names.insert(name.to_string(), tag);
+        Ok(count)
+    }
+
     /// Give region `tag` (named `name`) to every cell whose centroid
     /// satisfies `inside`.
     pub fn tag_region(&mut self, name: &str, tag: i32, inside: impl Fn([f64; 3]) -> bool) {

@@ -3,6 +3,7 @@
 //! ```toml
 //! [mesh]
 //! file = "solid.msh"                       # relative to the config file
+//! untagged_boundary = "wetted"             # optional: names the facets no tag covers
 //! # or
 //! [mesh]
 //! generator = "rectangle"                  # or "box"
@@ -24,6 +25,10 @@ use crate::{Mesh, MeshError};
 pub enum MeshSpec {
     File {
         file: PathBuf,
+        /// A name for the exterior facets the file tags with no boundary
+        /// (Mesh::name_untagged_boundary).
+        #[serde(default)]
+        untagged_boundary: Option<String>,
     },
     Generated {
         generator: Generator,
@@ -45,13 +50,20 @@ impl MeshSpec {
     /// Build or read the mesh; relative file paths are taken from `base_dir`.
     pub fn load(&self, base_dir: &Path) -> Result<Mesh, MeshError> {
         let mesh = match self {
-            MeshSpec::File { file } => {
+            MeshSpec::File {
+                file,
+                untagged_boundary,
+            } => {
                 let path = if file.is_absolute() {
                     file.clone()
                 } else {
                     base_dir.join(file)
                 };
-                crate::io::read_msh(&path)?
+                let mut mesh = crate::io::read_msh(&path)?;
+                if let Some(name) = untagged_boundary {
+                    mesh.name_untagged_boundary(name)?;
+                }
+                mesh
             }
             MeshSpec::Generated {
                 generator,

@@ -314,3 +314,58 @@ fn malformed_files_are_errors_not_panics() {
         assert!(reason.len() < 400, "{reason}");
     }
 }
+
+/// Benchmark 4's rocks tag only their clamped bases; `untagged_boundary`
+/// names the rest, the wetted faces. Their length is the trapezoids'
+/// perimeter less the bases: per bottom rock (0.6 m base, 0.2 m top, 0.25 m
+/// high) 0.2 + 2 sqrt(0.2^2 + 0.25^2), per top rock (0.20 m high)
+/// 0.2 + 2 sqrt(0.2^2 + 0.2^2).
+#[test]
+fn untagged_boundary_names_the_rocks_wetted_faces() {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../cases/asperities/asperities_coarse.msh");
+    let mut m = read_msh(&path).unwrap();
+    let length = |m: &Mesh, name: &str| -> f64 {
+        let mut total = 0.0;
+        let mut coords = Vec::new();
+        for (kind, nodes) in m.boundary_facets(name).unwrap() {
+            let mut cv = CellValues::with_degree(kind, 2);
+            m.gather(nodes, &mut coords);
+            cv.reinit(&coords, m.dim).unwrap();
+            total += cv.jxw.iter().sum::<f64>();
+        }
+        total
+    };
+    let base_length = length(&m, "base");
+    let added = m.name_untagged_boundary("wetted").unwrap();
+    let wetted_length = length(&m, "wetted");
+    let expected =
+        2.0 * (0.2 + 2.0 * (0.2f64.hypot(0.25))) + 2.0 * (0.2 + 2.0 * (0.2f64.hypot(0.2)));
+    assert!(added > 0);
+    assert!(
+        (wetted_length - expected).abs() < 1e-12,
+        "wetted {wetted_length} m, expected {expected} m"
+    );
+    assert!(
+        (base_length - 4.0 * 0.6).abs() < 1e-12,
+        "base {base_length} m changed"
+    );
+    // The two boundaries meet only at the rocks' 8 base corners.
+    let base = m.boundary_nodes("base").unwrap();
+    let wetted = m.boundary_nodes("wetted").unwrap();
+    assert_eq!(
+        wetted
+            .iter()
+            .filter(|n| base.binary_search(n).is_ok())
+            .count(),
+        8
+    );
+    // A taken name, and a mesh with nothing left to name, are errors.
+    let taken = m.name_untagged_boundary("base").unwrap_err().to_string();
+    assert!(
+        taken.contains("already has a boundary of that name"),
+        "{taken}"
+    );
+    let none = m.name_untagged_boundary("rest").unwrap_err().to_string();
+    assert!(none.contains("every exterior facet"), "{none}");
+}
