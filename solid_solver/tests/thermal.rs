@@ -213,3 +213,163 @@ fn adiabatic_compression_heats_by_t0_beta_dtr_over_rho_c() {
         }
     }
 }
+
+/// Benchmark 4's rocks alone with the hand estimate's boundary data
+/// (cases/asperities/rock_alone.toml): bases clamped at the 473 K walls,
+/// wetted faces at the 349.16 K contact temperature, rock at 373 K. At
+/// mid-width of the two bottom rocks, the cells on the top face and on the
+/// base must carry the 1D layers' erfc temperature at their centres' depth
+/// and the layer stress -E alpha (T - T_ref) / (1 - nu) of it; the top faces
+/// must rise by the heated base layer's expansion less the cooled top
+/// skin's contraction, (1 + nu) / (1 - nu) alpha (100 K - 23.84 K)
+/// 2 sqrt(kappa t / pi), less at most the core's compression under the
+/// slanted faces' tensile skins (estimated below), which the 1D layers omit.
+#[test]
+fn benchmark_4_rocks_alone_match_the_hand_estimates_layers() {
+    let case = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../cases/asperities/rock_alone.toml");
+    let config = tfsi_solid::SolidConfig::from_file(&case).unwrap();
+    let mesh = config.mesh.load(case.parent().unwrap()).unwrap();
+    let m = &config.material;
+    let (e, nu, alpha) = (m.youngs_modulus, m.poisson_ratio, m.thermal_expansion);
+    let kappa = m.thermal_conductivity / (m.density * m.specific_heat);
+    let (t_rock, t_base, t_contact) = (373.0, 473.0, 349.16);
+    let (y_tops, centres) = (0.25, [1.5, 3.5]);
+    let layer_stress = |temp: f64| -e * alpha * (temp - t_rock) / (1.0 - nu);
+    let erfc_temperature = |surface: f64, depth: f64, t: f64| {
+        t_rock + (surface - t_rock) * libm::erfc(depth / (2.0 * (kappa * t).sqrt()))
+    };
+
+    // Per cell: centre (the mean of a bilinear cell's corners) and the
+    // nodes; then the two cells nearest each bottom rock's mid-width on a face.
+    let cells: Vec<([f64; 2], Vec<usize>)> = mesh
+        .iter_cells()
+        .map(|(_, _, nodes, _)| {
+            let c = nodes[..4].iter().fold([0.0; 2], |a, &p| {
+                [
+                    a[0] + mesh.points[p][0] / 4.0,
+                    a[1] + mesh.points[p][1] / 4.0,
+                ]
+            });
+            (c, nodes[..4].to_vec())
+        })
+        .collect();
+    let mid_width = |y_face: f64| -> Vec<usize> {
+        let mut picked = Vec::new();
+        for xc in centres {
+            let mut near: Vec<usize> = (0..cells.len())
+                .filter(|&c| {
+                    let (centre, nodes) = &cells[c];
+                    centre[1] < y_tops
+                        && (centre[0] - xc).abs() < 0.3
+                        && nodes
+                            .iter()
+                            .any(|&p| (mesh.points[p][1] - y_face).abs() < 1e-9)
+                })
+                .collect();
+            near.sort_by(|&a, &b| {
+                (cells[a].0[0] - xc)
+                    .abs()
+                    .total_cmp(&(cells[b].0[0] - xc).abs())
+            });
+            picked.extend_from_slice(&near[..2]);
+        }
+        picked
+    };
+    let (top_cells, base_cells) = (mid_width(y_tops), mid_width(0.0));
+    let top_nodes: Vec<Vec<usize>> = centres
+        .iter()
+        .map(|&xc| {
+            let mut n: Vec<usize> = (0..mesh.n_points())
+                .filter(|&p| {
+                    (mesh.points[p][1] - y_tops).abs() < 1e-9
+                        && (mesh.points[p][0] - xc).abs() < 0.3
+                })
+                .collect();
+            n.sort_by(|&a, &b| mesh.points[a][0].total_cmp(&mesh.points[b][0]));
+            n
+        })
+        .collect();
+
+    let dt = config.time.dt;
+    let mut solver = SolidSolver::new(config, mesh.clone()).unwrap();
+    for step in 1..=40 {
+        solver.solve_step(dt, &ExternalLoads::default()).unwrap();
+        solver.commit().unwrap();
+        if step % 10 != 0 {
+            continue;
+        }
+        let t = step as f64 * dt;
+        let state = solver.state();
+        let temp = &state.temperature;
+        let (lo, hi) = temp
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+        assert!(
+            lo > t_contact - 1e-9 && hi < t_base + 1e-9,
+            "t = {t}: rock {lo}..{hi} K outside the boundary data's range"
+        );
+        let stress = cell_stress(&mesh, solver.coefficients(), state);
+        for (layer, surface, picked, y_face) in [
+            ("top skin", t_contact, &top_cells, y_tops),
+            ("base layer", t_base, &base_cells, 0.0),
+        ] {
+            for &c in picked.iter() {
+                let (centre, nodes) = &cells[c];
+                let depth = (centre[1] - y_face).abs();
+                let fe_temp = nodes.iter().map(|&p| temp[p]).sum::<f64>() / 4.0;
+                let hand_temp = erfc_temperature(surface, depth, t);
+                let sigma_xx = stress[6 * c];
+                if c == picked[0] {
+                    eprintln!(
+                        "t = {t} s, {layer}, depth {:.2} mm: T {fe_temp:.2} K (hand {hand_temp:.2}), sigma_xx {:.4} MPa (hand {:.4})",
+                        depth * 1e3,
+                        sigma_xx / 1e6,
+                        layer_stress(hand_temp) / 1e6
+                    );
+                }
+                // The surface temperature step's 1 %, and 3 % of the surface
+                // stress: the layer's finite width and the rock's corners are
+                // 2D effects the 1D layers leave out.
+                assert!(
+                    (fe_temp - hand_temp).abs() < 0.01 * (surface - t_rock).abs(),
+                    "t = {t}, {layer}: T {fe_temp} against {hand_temp}"
+                );
+                let scale = layer_stress(surface).abs();
+                assert!(
+                    (sigma_xx - layer_stress(hand_temp)).abs() < 0.03 * scale,
+                    "t = {t}, {layer}: sigma_xx {sigma_xx} against {}",
+                    layer_stress(hand_temp)
+                );
+            }
+        }
+        // The top faces' lift at mid-width, both rocks' mean.
+        let lift = top_nodes
+            .iter()
+            .zip(centres)
+            .map(|(nodes, xc)| {
+                let k = nodes.partition_point(|&p| mesh.points[p][0] < xc);
+                let (a, b) = (nodes[k - 1], nodes[k]);
+                let w = (xc - mesh.points[a][0]) / (mesh.points[b][0] - mesh.points[a][0]);
+                (1.0 - w) * state.displacement[2 * a + 1] + w * state.displacement[2 * b + 1]
+            })
+            .sum::<f64>()
+            / 2.0;
+        let heated_depth = 2.0 * (kappa * t / std::f64::consts::PI).sqrt();
+        let layers = (1.0 + nu) / (1.0 - nu)
+            * alpha
+            * ((t_base - t_rock) - (t_rock - t_contact))
+            * heated_depth;
+        // The slanted faces' tensile skins (force sigma_s * heated_depth per
+        // face, vertical share 0.25 / 0.32) compress the core, of mean width
+        // 0.4 m and height 0.25 m, in plane strain.
+        let skin_force = layer_stress(t_contact) * heated_depth * 0.25 / 0.2f64.hypot(0.25);
+        let core = 2.0 * skin_force / 0.4 * (1.0 - nu * nu) / e * 0.25;
+        eprintln!("t = {t} s: lift at mid-width {:.3} um; hand 1D layers {:.3} um, less the core {:.3} um", lift * 1e6, layers * 1e6, (layers - core) * 1e6);
+        assert!(
+            lift < layers && lift > layers - core,
+            "t = {t}: lift {lift} outside [{}, {layers}]",
+            layers - core
+        );
+    }
+}
