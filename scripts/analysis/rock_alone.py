@@ -45,6 +45,7 @@ T_INITIAL, T_BASE = 373.0, 473.0
 E_ROCK, E_WATER = math.sqrt(K * RHO * C), math.sqrt(0.6 * 1000.0 * 4200.0)
 T_CONTACT = (E_ROCK * T_INITIAL + E_WATER * 323.0) / (E_ROCK + E_WATER)
 KAPPA = K / (RHO * C)
+TRAPEZOID = getattr(np, "trapezoid", None) or np.trapz  # numpy < 2 has only trapz
 Y_TOPS, CENTRES = 0.25, (1.5, 3.5)
 
 
@@ -88,19 +89,21 @@ def mid_width_cells(m, conn, centres, top):
 
 
 def top_face_lift(m):
-    """The bottom rocks' top faces' vertical motion: averaged along the faces
-    (trapezoid rule; the nodes crowd towards the corners, so a plain node
-    mean is not the face's mean) and at mid-width, each over both rocks."""
+    """The bottom rocks' top faces' vertical motion, each over both rocks:
+    the plain mean over the face nodes (rock_state.py's measure in the
+    coupled tables), the mean along the faces (trapezoid rule; the nodes
+    crowd towards the corners, so the two differ) and at mid-width."""
     uy = np.asarray(m.point_data["displacement"])[:, 1]
     on_top = np.abs(m.points[:, 1] - Y_TOPS) < 1e-9
+    node_mean = uy[on_top].mean()
     means, mids = [], []
     for xc in CENTRES:
         nodes = np.flatnonzero(on_top & (np.abs(m.points[:, 0] - xc) < 0.3))
         nodes = nodes[np.argsort(m.points[nodes, 0])]
         x = m.points[nodes, 0]
-        means.append(np.trapezoid(uy[nodes], x) / (x[-1] - x[0]))
+        means.append(TRAPEZOID(uy[nodes], x) / (x[-1] - x[0]))
         mids.append(np.interp(xc, x, uy[nodes]))
-    return np.mean(means), np.mean(mids)
+    return node_mean, np.mean(means), np.mean(mids)
 
 
 def report(run):
@@ -110,7 +113,7 @@ def report(run):
           f"{layer_stress(T_BASE) / 1e6:.3f} MPa (base layer)")
     print("| t [s] | rock T min / max [K] | layer | cell depth [mm] | cell T: FE / hand [K] | "
           "sigma_xx: FE / hand at the depth / hand of the FE T [MPa] | most tensile / compressive, "
-          "whole rock [MPa] | bottom tops' lift: FE mean / FE mid-width / hand [um] |")
+          "whole rock [MPa] | bottom tops' lift: FE node mean / face mean / mid-width; hand [um] |")
     print("|---|---|---|---|---|---|---|---|")
     for t, path in T.series(run, "solid"):
         if t <= 0.0:
@@ -118,7 +121,7 @@ def report(run):
         m = T.meshio.read(path)
         conn, centres, temp, stress = cells(m)
         nodal = np.asarray(m.point_data["temperature"])
-        lift, lift_mid = top_face_lift(m)
+        node_mean, lift, lift_mid = top_face_lift(m)
         for layer, surface, top in (("top skin", T_CONTACT, True), ("base layer", T_BASE, False)):
             row, depth = mid_width_cells(m, conn, centres, top)
             d = depth[row].mean()
@@ -127,8 +130,8 @@ def report(run):
             print(f"| {t:g} | {nodal.min():.2f} / {nodal.max():.2f} | {layer} | {d * 1e3:.2f} | "
                   f"{fe_t:.2f} / {hand_t:.2f} | {fe_s / 1e6:.3f} / {layer_stress(hand_t) / 1e6:.3f} / "
                   f"{layer_stress(fe_t) / 1e6:.3f} | {stress[:, :2].max() / 1e6:.3f} / "
-                  f"{stress[:, :2].min() / 1e6:.3f} | {lift * 1e6:.2f} / {lift_mid * 1e6:.2f} / "
-                  f"{hand_lift(t) * 1e6:.2f} |")
+                  f"{stress[:, :2].min() / 1e6:.3f} | {node_mean * 1e6:.2f} / {lift * 1e6:.2f} / "
+                  f"{lift_mid * 1e6:.2f}; {hand_lift(t) * 1e6:.2f} |")
 
 
 def run_levels(out):
