@@ -97,6 +97,13 @@ pub struct CouplingConfig {
     /// transfer/heat_load.rs; both worse on benchmark 4).
     #[serde(default)]
     pub heat_distribution: HeatDistribution,
+    /// Penalise only the fluid dofs whose solid fraction chi reaches this
+    /// (both penalties; the others are left to the fluid). 0 (default):
+    /// every dof the solid touches. Experimental: on benchmark 4, 0.5 keeps
+    /// the rocks above the water's temperature, but the heat exchanged
+    /// swings with the value (docs/benchmarks/asperities.md, Session 10).
+    #[serde(default)]
+    pub min_solid_fraction: f64,
     #[serde(default)]
     pub order: SweepOrder,
 }
@@ -125,6 +132,7 @@ impl Default for CouplingConfig {
             geometry_tolerance: default_geometry_tolerance(),
             transfer: ForwardTransfer::default(),
             heat_distribution: HeatDistribution::default(),
+            min_solid_fraction: 0.0,
             order: SweepOrder::default(),
         }
     }
@@ -245,6 +253,12 @@ impl CaseConfig {
                 c.geometry_tolerance
             ));
         }
+        if !(0.0..=1.0).contains(&c.min_solid_fraction) {
+            return Err(format!(
+                "`coupling.min_solid_fraction` must lie in [0, 1] (a covered fraction), got {}",
+                c.min_solid_fraction
+            ));
+        }
         c.acceleration.validate()?;
         let n = &self.network;
         if n.listen.is_empty() {
@@ -351,6 +365,12 @@ backend = "builtin"
             let c: CaseConfig = toml::from_str(&MINIMAL.replace(from, to)).unwrap();
             let e = c.validate().unwrap_err();
             assert!(e.contains(key), "{e}");
+        }
+        for bad in ["1.5", "-0.1"] {
+            let text = format!("{MINIMAL}[coupling]\nmin_solid_fraction = {bad}\n");
+            let c: CaseConfig = toml::from_str(&text).unwrap();
+            let e = c.validate().unwrap_err();
+            assert!(e.contains("coupling.min_solid_fraction"), "{e}");
         }
     }
 }

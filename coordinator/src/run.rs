@@ -596,6 +596,7 @@ fn drive(
         fluid_density,
         fluid_specific_heat,
         heat_distribution: cfg.coupling.heat_distribution,
+        min_solid_fraction: cfg.coupling.min_solid_fraction,
     };
     let bar = progress_bar(settings.n_steps, quiet);
     let mut coupling = Coupling {

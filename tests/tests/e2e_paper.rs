@@ -107,3 +107,60 @@ fn flow_regimes_fast_inlet_parabola_constriction_and_heat_into_the_rock() {
     assert!(tmean > 300.5, "the rock did not warm: mean {tmean}");
     assert!(heat.len() == 5 && heat.iter().all(|&q| q > 0.0), "{heat:?}");
 }
+
+/// Benchmark 4 coarse, three steps, with `min_solid_fraction = 0.5`: the
+/// fluid dofs the rocks barely touch get no penalty. The rocks must stay
+/// within their data's bounds (water 323 K, rock 373 K, walls and bases
+/// 473 K), which the default breaks there (the cold skin,
+/// docs/benchmarks/asperities.md), and the water inside a rock must still
+/// follow the rock's temperature.
+#[test]
+fn asperities_min_solid_fraction_keeps_the_rocks_within_their_data_bounds() {
+    let dir = workspace().join("cases/asperities");
+    let text = std::fs::read_to_string(dir.join("tfsi.toml")).unwrap();
+    let case = text
+        .replace(
+            "file = \"asperities_medium.msh\"",
+            &format!("file = \"{}\"", dir.join("asperities_coarse.msh").display()),
+        )
+        .replace(
+            "file = \"channel_medium.msh\"",
+            &format!("file = \"{}\"", dir.join("channel_coarse.msh").display()),
+        )
+        .replace("end_time = 4.0", "end_time = 0.3")
+        .replace("write_every = 10", "write_every = 3")
+        .replace("[coupling]\n", "[coupling]\nmin_solid_fraction = 0.5\n");
+    assert_eq!(case.matches(".msh\"").count(), 2);
+    assert!(case.contains("end_time = 0.3") && case.contains("min_solid_fraction = 0.5"));
+    let (out, run) = up("asperities-min-solid-fraction", &case);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let (ps, ts, _) = last_fields(&run, "solid", "temperature");
+    let (tmin, tmax) = ts
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &t| (a.min(t), b.max(t)));
+    // Inside the first bottom rock, 10 cm above its base at mid-width.
+    let nearest = |points: &[[f64; 3]], p: [f64; 2]| {
+        (0..points.len())
+            .min_by(|&a, &b| {
+                let d = |i: usize| (points[i][0] - p[0]).hypot(points[i][1] - p[1]);
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap()
+    };
+    let (pf, tf, _) = last_fields(&run, "fluid", "temperature");
+    let (i_s, i_f) = (nearest(&ps, [1.5, 0.1]), nearest(&pf, [1.5, 0.1]));
+    eprintln!(
+        "benchmark 4 coarse, min_solid_fraction 0.5, t = 0.3 s: rock {tmin:.2}..{tmax:.2} K; at (1.5, 0.1) m rock {:.3} K, water {:.3} K",
+        ts[i_s], tf[i_f]
+    );
+    assert!(
+        tmin >= 323.0 && tmax <= 473.0 + 1e-9,
+        "rock {tmin}..{tmax} K"
+    );
+    assert!(
+        (ts[i_s] - tf[i_f]).abs() < 0.5,
+        "water {} K in the rock at {} K",
+        tf[i_f],
+        ts[i_s]
+    );
+}
