@@ -2,8 +2,9 @@
 rock's coldest node (and where), how many nodes lie below the water's
 323 K, below 273 K and above the 473 K walls, the most tensile and most
 compressive in-plane normal stress (cell values), the mean vertical motion
-of the bottom rocks' top faces (y = 0.25 m), and the heat out of the rocks
-(steps.csv). These are the quantities of docs/benchmarks/asperities.md's
+of the bottom rocks' top faces (y = 0.25 m; the plain node mean, and since
+session 10 also the mean along the faces and the mid-width value, as
+rock_alone.py), and the heat out of the rocks (steps.csv). These are the quantities of docs/benchmarks/asperities.md's
 skin-grid tables.
 
     python3 scripts/analysis/rock_state.py RUN_DIR [t ...]   (default 1 2 3 4)
@@ -20,9 +21,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "figures"))
 import tfsi_out as T  # noqa: E402
+from rock_alone import top_face_lift  # noqa: E402
 
 T_WATER, T_FREEZE, T_WALL = 323.0, 273.0, 473.0
-Y_BOTTOM_TOPS = 0.25
 
 
 def rock_row(run, t):
@@ -35,8 +36,7 @@ def rock_row(run, t):
     # `coordinator replay --export` writes no stresses.
     stress = (np.vstack([np.asarray(b) for b in m.cell_data["stress"]])[:, :2]
               if "stress" in m.cell_data else np.full((1, 2), np.nan))
-    d = np.asarray(m.point_data["displacement"])
-    top = np.abs(m.points[:, 1] - Y_BOTTOM_TOPS) < 1e-9
+    node_mean, face_mean, mid_width = top_face_lift(m)
     return {
         "t": t,
         "T_min": temp.min(),
@@ -47,7 +47,9 @@ def rock_row(run, t):
         "nodes": len(temp),
         "tension": stress.max(),
         "compression": stress.min(),
-        "tops_dy": d[top, 1].mean(),
+        "tops_dy": node_mean,
+        "tops_face": face_mean,
+        "tops_mid": mid_width,
     }
 
 
@@ -58,19 +60,19 @@ def main(run, *times):
           f"per step (max {s['iterations'].max()}), unconverged {(~s['converged']).sum()}")
     print("| t [s] | rock min T [K] (where) | nodes < 323 / < 273 / > 473 K (of all) | "
           "most tensile / compressive stress [MPa] | bottom tops' mean vertical motion [um] | "
-          "heat out of the rocks [W/m] |")
-    print("|---|---|---|---|---|---|")
+          "heat out of the rocks [W/m] | bottom tops: face mean / mid-width [um] |")
+    print("|---|---|---|---|---|---|---|")
     for t in times:
         r = rock_row(run, t)
         if r is None:
-            print(f"| {t:g} | missing | | | | |")
+            print(f"| {t:g} | missing | | | | | |")
             continue
         i = int(np.argmin(np.abs(s["time"] - t)))
         heat = -s["heat_rate"][i] if abs(s["time"][i] - t) < 1e-6 else float("nan")
         print(f"| {t:g} | {r['T_min']:.2f} ({r['where'][0]:.3f}, {r['where'][1]:.3f} m) | "
               f"{r['below_water']} / {r['below_freezing']} / {r['above_wall']} (of {r['nodes']}) | "
               f"{r['tension'] / 1e6:.3f} / {r['compression'] / 1e6:.3f} | {r['tops_dy'] * 1e6:.2f} | "
-              f"{heat:.3g} |")
+              f"{heat:.3g} | {r['tops_face'] * 1e6:.2f} / {r['tops_mid'] * 1e6:.2f} |")
 
 
 if __name__ == "__main__":
