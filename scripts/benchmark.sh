@@ -155,6 +155,14 @@ case $bench in
         out=docs/figures/asperities
         [ "$backend" != builtin ] && out=$out/$backend
         mkdir -p "$out"
+        # The rocks alone with the hand estimate's boundary data (no fluid,
+        # all three rock levels in about a second; docs/benchmarks/asperities.md).
+        if [ "$backend" = builtin ]; then
+            [ $figures_only = 0 ] && TFSI_SOLID=$bin/tfsi-solid \
+                python3 scripts/analysis/rock_alone.py --run "$runs/rock_alone" >/dev/null
+            [ -f "$runs/rock_alone/fine/solid.pvd" ] && python3 scripts/analysis/rock_alone.py \
+                "$runs"/rock_alone/{coarse,medium,fine} > "$out/rock_alone.md"
+        fi
         args=()
         for res in coarse medium fine; do
             [ -f "$runs/${backend}_$res/fluid.pvd" ] && args+=("$res=$runs/${backend}_$res")

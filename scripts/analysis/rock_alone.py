@@ -107,10 +107,11 @@ def top_face_lift(m):
 
 
 def report(run):
-    print(f"\n{run}")
+    level = os.path.basename(os.path.normpath(run))
+    print(f"\n### {level} ({run})\n")
     print(f"hand: kappa {KAPPA:.4e} m^2/s, contact temperature {T_CONTACT:.2f} K, "
           f"surface stresses {layer_stress(T_CONTACT) / 1e6:.3f} MPa (top skin), "
-          f"{layer_stress(T_BASE) / 1e6:.3f} MPa (base layer)")
+          f"{layer_stress(T_BASE) / 1e6:.3f} MPa (base layer)\n")
     print("| t [s] | rock T min / max [K] | layer | cell depth [mm] | cell T: FE / hand [K] | "
           "sigma_xx: FE / hand at the depth / hand of the FE T [MPa] | most tensile / compressive, "
           "whole rock [MPa] | bottom tops' lift: FE node mean / face mean / mid-width; hand [um] |")
@@ -155,6 +156,9 @@ def main(args):
     if not args:
         raise SystemExit(__doc__)
     runs = run_levels(args[1]) if args[0] == "--run" else args
+    print("# Benchmark 4's rocks alone against the hand estimate's 1D layers\n")
+    print("cases/asperities/rock_alone.toml on each rock level; written by "
+          "scripts/analysis/rock_alone.py (docs/benchmarks/asperities.md, \"The rocks alone\").")
     for run in runs:
         report(run)
 
