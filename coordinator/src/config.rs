@@ -100,8 +100,10 @@ pub struct CouplingConfig {
     /// Penalise only the fluid dofs whose solid fraction chi reaches this
     /// (both penalties; the others are left to the fluid). 0 (default):
     /// every dof the solid touches. Experimental: on benchmark 4, 0.5 keeps
-    /// the rocks above the water's temperature, but the heat exchanged
-    /// swings with the value (docs/benchmarks/asperities.md, Session 10).
+    /// OpenFOAM's rocks above the water's temperature and halves its
+    /// coupling iterations; on the built-in fluid only for 1 s, and the heat
+    /// exchanged swings with the value (docs/benchmarks/asperities.md,
+    /// Session 10).
     #[serde(default)]
     pub min_solid_fraction: f64,
     #[serde(default)]
