@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::acceleration::AccelerationConfig;
-use crate::transfer::HeatDistribution;
+use crate::transfer::{FluidSpace, ForwardMode, HeatDistribution, TransferOptions};
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -199,6 +199,22 @@ pub struct ConfigError {
 }
 
 impl CaseConfig {
+    /// The transfer's settings from `[coupling]`, for a fluid in `fluid_space`:
+    /// the one place a coupled run and a re-drive take them from.
+    pub fn transfer_options(&self, fluid_space: FluidSpace) -> TransferOptions {
+        let c = &self.coupling;
+        TransferOptions {
+            fluid_space,
+            forward: match c.transfer {
+                ForwardTransfer::Lumped => ForwardMode::Lumped,
+                ForwardTransfer::Consistent => ForwardMode::Consistent,
+            },
+            geometry_tolerance: c.geometry_tolerance,
+            min_solid_fraction: c.min_solid_fraction,
+            ..Default::default()
+        }
+    }
+
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         let err = |message: String| ConfigError {
             path: path.display().to_string(),

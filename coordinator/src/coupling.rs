@@ -96,8 +96,6 @@ pub struct CouplingSettings {
     pub fluid_specific_heat: f64,
     /// How the penalty heat is spread over the solid nodes.
     pub heat_distribution: HeatDistribution,
-    /// Fluid dofs with a smaller solid fraction get no penalty.
-    pub min_solid_fraction: f64,
 }
 
 /// The solid state the loop iterates on.
@@ -188,21 +186,6 @@ fn setup_timings(timings: &mut BTreeMap<String, f64>, who: &str, out: &AdvanceRe
     }
 }
 
-/// The penalty weights the fluid receives: the transfer's, zeroed at the
-/// dofs whose solid fraction is below `min_solid_fraction`. A dof the solid
-/// barely touches is otherwise pinned to the solid's values (its rate
-/// chi / eps is still far above 1 / dt), which thickens the solid by up to a
-/// fluid cell; its penalty heat comes out of the solid's sliver under it.
-/// The loads need no change: the densities at a zero weight are zero, so
-/// `Bᵀ` never sees those rows.
-fn penalty_weights(weight: &[f64], chi: &[f64], min_solid_fraction: f64) -> Vec<f64> {
-    weight
-        .iter()
-        .zip(chi)
-        .map(|(&w, &c)| if c < min_solid_fraction { 0.0 } else { w })
-        .collect()
-}
-
 fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
@@ -260,11 +243,7 @@ impl Coupling<'_> {
                     || self.transfer.forward(t_s, 1),
                 );
                 let (u_target, t_target) = (u_target?, t_target?);
-                let weight = penalty_weights(
-                    self.transfer.weight(),
-                    self.transfer.chi(),
-                    s.min_solid_fraction,
-                );
+                let weight = self.transfer.penalty_weight().to_vec();
                 let chi = self.transfer.chi().to_vec();
                 lap("transfer", &mut timings);
 
@@ -540,25 +519,5 @@ impl Coupling<'_> {
         }
         summary.loop_seconds = started.elapsed().as_secs_f64();
         Ok(summary)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::penalty_weights;
-
-    #[test]
-    fn weights_below_the_minimum_solid_fraction_are_dropped() {
-        let weight = [0.0, 0.1, 0.4, 1.0];
-        let chi = [0.0, 0.1, 0.5, 1.0];
-        assert_eq!(penalty_weights(&weight, &chi, 0.0), weight.to_vec());
-        assert_eq!(
-            penalty_weights(&weight, &chi, 0.5),
-            vec![0.0, 0.0, 0.4, 1.0]
-        );
-        assert_eq!(
-            penalty_weights(&weight, &chi, 1.0),
-            vec![0.0, 0.0, 0.0, 1.0]
-        );
     }
 }

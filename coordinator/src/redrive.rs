@@ -874,7 +874,7 @@ impl<'r> TransferredInputs<'r> {
         let mut own = Transfer::new(
             FluidDomain::Mesh(&recorded_fluid),
             &solid_mesh,
-            transfer_options(&config, space),
+            config.transfer_options(space),
         )
         .map_err(|e| setup(format!("the recorded fluid's transfer: {e}")))?;
         let mut worst = 0.0f64;
@@ -889,7 +889,7 @@ impl<'r> TransferredInputs<'r> {
             for (name, got) in [
                 ("solid_velocity", fwd(u, dim)?),
                 ("solid_temperature", fwd(t, 1)?),
-                ("penalty_weight", own.weight().to_vec()),
+                ("penalty_weight", own.penalty_weight().to_vec()),
             ] {
                 let want = &field_set(record, "fluid", step, it, &[name])?[0].values;
                 let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
@@ -919,23 +919,6 @@ impl<'r> TransferredInputs<'r> {
     }
 }
 
-fn transfer_options(
-    config: &crate::config::CaseConfig,
-    fluid_space: crate::transfer::FluidSpace,
-) -> crate::transfer::TransferOptions {
-    use crate::config::ForwardTransfer;
-    use crate::transfer::{ForwardMode, TransferOptions};
-    TransferOptions {
-        fluid_space,
-        forward: match config.coupling.transfer {
-            ForwardTransfer::Lumped => ForwardMode::Lumped,
-            ForwardTransfer::Consistent => ForwardMode::Consistent,
-        },
-        geometry_tolerance: config.coupling.geometry_tolerance,
-        ..Default::default()
-    }
-}
-
 impl InputSource for TransferredInputs<'_> {
     fn registered(&mut self, reg: &Register) -> Result<(), RedriveError> {
         use crate::transfer::{FluidDomain, FluidSpace, Transfer};
@@ -961,7 +944,7 @@ impl InputSource for TransferredInputs<'_> {
             Transfer::new(
                 FluidDomain::Mesh(&mesh),
                 &self.solid_mesh,
-                transfer_options(&self.config, space),
+                self.config.transfer_options(space),
             )
             .map_err(|e| setup(format!("transfer to its mesh: {e}")))?,
         );
@@ -1012,7 +995,9 @@ impl InputSource for TransferredInputs<'_> {
             .iter()
             .map(|name| {
                 Ok(match name.as_str() {
-                    "penalty_weight" => FieldData::new(name, 1, transfer.weight().to_vec()),
+                    "penalty_weight" => {
+                        FieldData::new(name, 1, transfer.penalty_weight().to_vec())
+                    }
                     "solid_velocity" => FieldData::new(name, self.dim, fwd(u, self.dim)?),
                     "solid_temperature" => FieldData::new(name, 1, fwd(t, 1)?),
                     "solid_fraction" => FieldData::new(name, 1, transfer.chi().to_vec()),

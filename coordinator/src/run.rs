@@ -24,14 +24,14 @@ use tfsi_protocol::{
     Register, ENV_CONNECT, ENV_PARTICIPANT, ENV_RUN,
 };
 
-use crate::config::{CaseConfig, ForwardTransfer, Launch};
+use crate::config::{CaseConfig, Launch};
 use crate::coupling::{
     Coupling, CouplingError, CouplingSettings, Progress, RemotePeer, RunSummary, SolidState,
 };
 use crate::launch::{find_executable, ChildProcess, LaunchError};
 use crate::openfoam::FoamFluid;
 use crate::record::{Recorder, StepsCsv};
-use crate::transfer::{FluidDomain, FluidSpace, ForwardMode, Transfer, TransferOptions};
+use crate::transfer::{FluidDomain, FluidSpace, Transfer};
 
 #[derive(Debug, thiserror::Error)]
 pub enum UpError {
@@ -520,18 +520,10 @@ fn drive(
     let transfer = Transfer::new(
         FluidDomain::Mesh(&fluid_mesh),
         &solid_mesh,
-        TransferOptions {
-            fluid_space: match fluid_reg.space {
-                FunctionSpace::Nodal => FluidSpace::Nodal,
-                FunctionSpace::Cell => FluidSpace::CellConstant,
-            },
-            forward: match cfg.coupling.transfer {
-                ForwardTransfer::Lumped => ForwardMode::Lumped,
-                ForwardTransfer::Consistent => ForwardMode::Consistent,
-            },
-            geometry_tolerance: cfg.coupling.geometry_tolerance,
-            ..Default::default()
-        },
+        cfg.transfer_options(match fluid_reg.space {
+            FunctionSpace::Nodal => FluidSpace::Nodal,
+            FunctionSpace::Cell => FluidSpace::CellConstant,
+        }),
     )
     .map_err(CouplingError::from)?;
     let stats = transfer.stats();
@@ -596,7 +588,6 @@ fn drive(
         fluid_density,
         fluid_specific_heat,
         heat_distribution: cfg.coupling.heat_distribution,
-        min_solid_fraction: cfg.coupling.min_solid_fraction,
     };
     let bar = progress_bar(settings.n_steps, quiet);
     let mut coupling = Coupling {

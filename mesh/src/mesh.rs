@@ -255,14 +255,7 @@ impl Mesh {
         boundary.sort_by(|a, b| a.1.cmp(&b.1));
         let mut blocks: Vec<CellBlock> = Vec::new();
         for (kind, nodes) in boundary {
-            match blocks.iter_mut().find(|b| b.kind == kind) {
-                Some(b) => b.push(&nodes, 0),
-                None => {
-                    let mut b = CellBlock::new(kind);
-                    b.push(&nodes, 0);
-                    blocks.push(b);
-                }
-            }
+            push_to_block(&mut blocks, kind, &nodes, 0);
         }
         blocks
     }
@@ -303,14 +296,7 @@ impl Mesh {
                 if tagged.contains(&key(block.kind, nodes)) {
                     continue;
                 }
-                match self.facets.iter_mut().find(|b| b.kind == block.kind) {
-                    Some(b) => b.push(nodes, tag),
-                    None => {
-                        let mut b = CellBlock::new(block.kind);
-                        b.push(nodes, tag);
-                        self.facets.push(b);
-                    }
-                }
+                push_to_block(&mut self.facets, block.kind, nodes, tag);
                 count += 1;
             }
         }
@@ -471,6 +457,18 @@ fn upgrade_blocks(
         res.push(nb);
     }
     Ok(res)
+}
+
+/// Append a cell to the block of its kind, starting one if there is none.
+fn push_to_block(blocks: &mut Vec<CellBlock>, kind: CellKind, nodes: &[usize], tag: i32) {
+    match blocks.iter_mut().find(|b| b.kind == kind) {
+        Some(b) => b.push(nodes, tag),
+        None => {
+            let mut b = CellBlock::new(kind);
+            b.push(nodes, tag);
+            blocks.push(b);
+        }
+    }
 }
 
 /// All nodes of facet `fi` of a cell, in facet-kind order (vertices, then

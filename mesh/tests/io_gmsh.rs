@@ -39,8 +39,15 @@ fn measure(mesh: &Mesh, tag: Option<i32>) -> f64 {
 
 /// (integral of n ds, integral of x.n ds) over the facets of a boundary.
 fn boundary_integrals(mesh: &Mesh, name: &str) -> ([f64; 3], f64) {
+    let (n_ds, xn_ds, _) = boundary_measures(mesh, name);
+    (n_ds, xn_ds)
+}
+
+/// ∫ n ds, ∫ x·n ds and ∫ ds over the named boundary.
+fn boundary_measures(mesh: &Mesh, name: &str) -> ([f64; 3], f64, f64) {
     let mut n_ds = [0.0; 3];
     let mut xn_ds = 0.0;
+    let mut length = 0.0;
     let mut coords = Vec::new();
     for (kind, nodes) in mesh.boundary_facets(name).unwrap() {
         let mut cv = CellValues::with_degree(kind, 2);
@@ -48,13 +55,14 @@ fn boundary_integrals(mesh: &Mesh, name: &str) -> ([f64; 3], f64) {
         cv.reinit(&coords, mesh.dim).unwrap();
         for q in 0..cv.n_points() {
             let (n, x, w) = (cv.normal[q], cv.x[q], cv.jxw[q]);
+            length += w;
             for d in 0..3 {
                 n_ds[d] += n[d] * w;
                 xn_ds += x[d] * n[d] * w;
             }
         }
     }
-    (n_ds, xn_ds)
+    (n_ds, xn_ds, length)
 }
 
 fn assert_vec_close(a: [f64; 3], b: [f64; 3], what: &str) {
@@ -325,20 +333,9 @@ fn untagged_boundary_names_the_rocks_wetted_faces() {
     let path =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../cases/asperities/asperities_coarse.msh");
     let mut m = read_msh(&path).unwrap();
-    let length = |m: &Mesh, name: &str| -> f64 {
-        let mut total = 0.0;
-        let mut coords = Vec::new();
-        for (kind, nodes) in m.boundary_facets(name).unwrap() {
-            let mut cv = CellValues::with_degree(kind, 2);
-            m.gather(nodes, &mut coords);
-            cv.reinit(&coords, m.dim).unwrap();
-            total += cv.jxw.iter().sum::<f64>();
-        }
-        total
-    };
-    let base_length = length(&m, "base");
+    let base_length = boundary_measures(&m, "base").2;
     let added = m.name_untagged_boundary("wetted").unwrap();
-    let wetted_length = length(&m, "wetted");
+    let wetted_length = boundary_measures(&m, "wetted").2;
     let expected =
         2.0 * (0.2 + 2.0 * (0.2f64.hypot(0.25))) + 2.0 * (0.2 + 2.0 * (0.2f64.hypot(0.2)));
     assert!(added > 0);

@@ -28,6 +28,7 @@ import math
 import os
 import subprocess
 import sys
+import tomllib
 
 import numpy as np
 
@@ -37,10 +38,13 @@ import tfsi_out as T  # noqa: E402
 ROOT = os.path.join(os.path.dirname(__file__), "..", "..")
 CASE = os.path.join(ROOT, "cases", "asperities", "rock_alone.toml")
 
-# Table 3 rock, our expansion (cases/asperities/tfsi.toml).
-RHO, C, K = 1200.0, 790.0, 3.2
-E, NU, ALPHA = 1e9, 0.4, 8e-6
-T_INITIAL, T_BASE = 373.0, 473.0
+# The rock as the case has it (Table 3, our expansion; stress-free at the
+# initial temperature).
+with open(CASE, "rb") as f:
+    _MATERIAL = tomllib.load(f)["material"]
+RHO, C, K = (_MATERIAL[k] for k in ("density", "specific_heat", "thermal_conductivity"))
+E, NU, ALPHA = (_MATERIAL[k] for k in ("youngs_modulus", "poisson_ratio", "thermal_expansion"))
+T_INITIAL, T_BASE = _MATERIAL["reference_temperature"], 473.0
 # Contact temperature of rock and still water (Table 3 effusivities).
 E_ROCK, E_WATER = math.sqrt(K * RHO * C), math.sqrt(0.6 * 1000.0 * 4200.0)
 T_CONTACT = (E_ROCK * T_INITIAL + E_WATER * 323.0) / (E_ROCK + E_WATER)

@@ -233,7 +233,15 @@ fn benchmark_4_rocks_alone_match_the_hand_estimates_layers() {
     let m = &config.material;
     let (e, nu, alpha) = (m.youngs_modulus, m.poisson_ratio, m.thermal_expansion);
     let kappa = m.thermal_conductivity / (m.density * m.specific_heat);
-    let (t_rock, t_base, t_contact) = (373.0, 473.0, 349.16);
+    // The rock starts stress-free; the hand's surface temperature of rock
+    // on still water (Table 3: k 0.6, rho 1000, c 4200) from the
+    // effusivities sqrt(k rho c), not the case's rounded Dirichlet value.
+    let (t_rock, t_base, t_water) = (m.reference_temperature, 473.0, 323.0);
+    let (e_rock, e_water) = (
+        (m.thermal_conductivity * m.density * m.specific_heat).sqrt(),
+        (0.6f64 * 1000.0 * 4200.0).sqrt(),
+    );
+    let t_contact = (e_rock * t_rock + e_water * t_water) / (e_rock + e_water);
     let (y_tops, centres) = (0.25, [1.5, 3.5]);
     let layer_stress = |temp: f64| -e * alpha * (temp - t_rock) / (1.0 - nu);
     let erfc_temperature = |surface: f64, depth: f64, t: f64| {
@@ -245,13 +253,8 @@ fn benchmark_4_rocks_alone_match_the_hand_estimates_layers() {
     let cells: Vec<([f64; 2], Vec<usize>)> = mesh
         .iter_cells()
         .map(|(_, _, nodes, _)| {
-            let c = nodes[..4].iter().fold([0.0; 2], |a, &p| {
-                [
-                    a[0] + mesh.points[p][0] / 4.0,
-                    a[1] + mesh.points[p][1] / 4.0,
-                ]
-            });
-            (c, nodes[..4].to_vec())
+            let c = tfsi_mesh::mesh::centroid(&mesh.points, &nodes[..4]);
+            ([c[0], c[1]], nodes[..4].to_vec())
         })
         .collect();
     let mid_width = |y_face: f64| -> Vec<usize> {

@@ -6,6 +6,11 @@ use common::*;
 
 const H: f64 = 1e-3;
 
+/// A case's `file = "..."` entry for the mesh `name` in `dir`, by absolute path.
+fn mesh_file(dir: &std::path::Path, name: &str) -> String {
+    format!("file = \"{}\"", dir.join(name).display())
+}
+
 /// The fast regime (v0 = 500) on the coarse grids (fluid cells 0.1 mm,
 /// solid cells 0.1 mm), five steps of 0.02 s.
 fn coarse_fast_case() -> String {
@@ -14,7 +19,7 @@ fn coarse_fast_case() -> String {
     let replaced = text
         .replace(
             "file = \"asperities_medium.msh\"",
-            &format!("file = \"{}\"", dir.join("asperities_coarse.msh").display()),
+            &mesh_file(&dir, "asperities_coarse.msh"),
         )
         .replace("cells = [160, 20]", "cells = [80, 10]")
         .replace("end_time = 0.8\ndt = 0.01", "end_time = 0.1\ndt = 0.02")
@@ -113,7 +118,9 @@ fn flow_regimes_fast_inlet_parabola_constriction_and_heat_into_the_rock() {
 /// within their data's bounds (water 323 K, rock 373 K, walls and bases
 /// 473 K), which the default breaks there (the cold skin,
 /// docs/benchmarks/asperities.md), and the water inside a rock must still
-/// follow the rock's temperature.
+/// follow the rock's temperature. A re-drive of another fluid from this
+/// record must rebuild the inputs the fluid was sent, thresholded weights
+/// included.
 #[test]
 fn asperities_min_solid_fraction_keeps_the_rocks_within_their_data_bounds() {
     let dir = workspace().join("cases/asperities");
@@ -121,11 +128,11 @@ fn asperities_min_solid_fraction_keeps_the_rocks_within_their_data_bounds() {
     let case = text
         .replace(
             "file = \"asperities_medium.msh\"",
-            &format!("file = \"{}\"", dir.join("asperities_coarse.msh").display()),
+            &mesh_file(&dir, "asperities_coarse.msh"),
         )
         .replace(
             "file = \"channel_medium.msh\"",
-            &format!("file = \"{}\"", dir.join("channel_coarse.msh").display()),
+            &mesh_file(&dir, "channel_coarse.msh"),
         )
         .replace("end_time = 4.0", "end_time = 0.3")
         .replace("write_every = 10", "write_every = 3")
@@ -157,6 +164,15 @@ fn asperities_min_solid_fraction_keeps_the_rocks_within_their_data_bounds() {
         tmin >= 323.0 && tmax <= 473.0 + 1e-9,
         "rock {tmin}..{tmax} K"
     );
+    // The inputs an OpenFOAM re-drive would be given (`replay --redrive
+    // fluid --config`): rebuilt from the solid's record with the recorded
+    // [coupling], they must match what the fluid was sent to 1e-9.
+    let record = tfsi_coordinator::record::RunRecord::read(&run.join("run.mcap")).unwrap();
+    let initial =
+        tfsi_coordinator::redrive::solid_initial_state(&run, &run.join("redrive")).unwrap();
+    if let Err(e) = tfsi_coordinator::redrive::TransferredInputs::new(&record, &initial) {
+        panic!("the record's fluid inputs are not rebuilt: {e}");
+    }
     assert!(
         (ts[i_s] - tf[i_f]).abs() < 0.5,
         "water {} K in the rock at {} K",

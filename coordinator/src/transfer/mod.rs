@@ -87,6 +87,10 @@ pub struct TransferOptions {
     /// barely covered functions are ill-conditioned. 0 keeps every dof that
     /// meets the overlap.
     pub consistent_min_coverage: f64,
+    /// Fluid dofs whose solid fraction chi is below this get no penalty
+    /// ([`Transfer::penalty_weight`] is zero there). 0 penalises every dof the
+    /// solid touches (`[coupling] min_solid_fraction`).
+    pub min_solid_fraction: f64,
     /// Participant names used in errors.
     pub fluid_label: String,
     pub solid_label: String,
@@ -99,6 +103,7 @@ impl Default for TransferOptions {
             forward: ForwardMode::Lumped,
             geometry_tolerance: 1e-9,
             consistent_min_coverage: 1e-6,
+            min_solid_fraction: 0.0,
             fluid_label: "fluid".into(),
             solid_label: "solid".into(),
         }
@@ -192,6 +197,7 @@ struct Operator {
     b: Csr,
     weight: Vec<f64>,
     chi: Vec<f64>,
+    penalty_weight: Vec<f64>,
     /// Consistent mode: the factorised overlap mass on well-covered dofs.
     consistent: Option<ConstrainedSystem>,
     /// Consistent mode: `∫_ov w_i² / ∫_Ωf w_i²` per fluid dof.
@@ -243,6 +249,12 @@ impl Transfer {
             return Err(TransferError::Options(format!(
                 "consistent_min_coverage must lie in [0, 1), got {}",
                 options.consistent_min_coverage
+            )));
+        }
+        if !(0.0..=1.0).contains(&options.min_solid_fraction) {
+            return Err(TransferError::Options(format!(
+                "min_solid_fraction must lie in [0, 1], got {}",
+                options.min_solid_fraction
             )));
         }
         let started = std::time::Instant::now();
@@ -523,6 +535,12 @@ impl Transfer {
         &self.op.weight
     }
 
+    /// The weights the fluid's penalty uses: [`Transfer::weight`], zero at
+    /// the dofs whose solid fraction is below `min_solid_fraction`.
+    pub fn penalty_weight(&self) -> &[f64] {
+        &self.op.penalty_weight
+    }
+
     /// Covered fraction per fluid dof, `weight_i / ∫_{Ω_f} w_i`, clamped to
     /// [0, 1] (it leaves that range only by quadrature round-off on
     /// non-affine cells, or for Q2 at partly covered dofs).
@@ -588,6 +606,21 @@ fn check_len(
     Ok(())
 }
 
+/// The penalty weights: the overlap weights, zeroed at the dofs whose
+/// solid fraction is below `min_solid_fraction`. A dof the solid
+/// barely touches is otherwise pinned to the solid's values (its rate
+/// chi / eps is still far above 1 / dt), which thickens the solid by up to a
+/// fluid cell; its penalty heat comes out of the solid's sliver under it.
+/// The loads need no change: the densities at a zero weight are zero, so
+/// `Bᵀ` never sees those rows.
+fn penalty_weights(weight: &[f64], chi: &[f64], min_solid_fraction: f64) -> Vec<f64> {
+    weight
+        .iter()
+        .zip(chi)
+        .map(|(&w, &c)| if c < min_solid_fraction { 0.0 } else { w })
+        .collect()
+}
+
 fn build_operator(
     fluid: &CellSet,
     tree: &BoxTree,
@@ -620,6 +653,7 @@ fn build_operator(
             }
         })
         .collect();
+    let penalty_weight = penalty_weights(&weight, &chi, options.min_solid_fraction);
     let mut coverage = None;
     let consistent = match asm.overlap_mass {
         Some(m) => {
@@ -662,8 +696,29 @@ fn build_operator(
         b,
         weight,
         chi,
+        penalty_weight,
         consistent,
         coverage,
         stats,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::penalty_weights;
+
+    #[test]
+    fn weights_below_the_minimum_solid_fraction_are_dropped() {
+        let weight = [0.0, 0.1, 0.4, 1.0];
+        let chi = [0.0, 0.1, 0.5, 1.0];
+        assert_eq!(penalty_weights(&weight, &chi, 0.0), weight.to_vec());
+        assert_eq!(
+            penalty_weights(&weight, &chi, 0.5),
+            vec![0.0, 0.0, 0.4, 1.0]
+        );
+        assert_eq!(
+            penalty_weights(&weight, &chi, 1.0),
+            vec![0.0, 0.0, 0.0, 1.0]
+        );
+    }
 }
