@@ -34,14 +34,22 @@ pub fn rectangle(
     shape: Shape,
 ) -> Result<Mesh, MeshError> {
     check_box(&lower, &upper, &[nx, ny])?;
+    let xs = Grading::Uniform.lines(lower[0], upper[0], nx)?;
+    let ys = Grading::Uniform.lines(lower[1], upper[1], ny)?;
+    rectangle_on_lines(&xs, &ys, shape)
+}
+
+/// The tensor grid of the coordinate lines `xs` x `ys` (each increasing,
+/// from the rectangle's lower to its upper edge), in quads or triangles.
+pub fn rectangle_on_lines(xs: &[f64], ys: &[f64], shape: Shape) -> Result<Mesh, MeshError> {
+    check_lines(&[xs, ys])?;
+    let (nx, ny) = (xs.len() - 1, ys.len() - 1);
+    let lower = [xs[0], ys[0]];
+    let upper = [xs[nx], ys[ny]];
     let mut points = Vec::with_capacity((nx + 1) * (ny + 1));
-    for j in 0..=ny {
-        for i in 0..=nx {
-            points.push([
-                lerp(lower[0], upper[0], i, nx),
-                lerp(lower[1], upper[1], j, ny),
-                0.0,
-            ]);
+    for &y in ys {
+        for &x in xs {
+            points.push([x, y, 0.0]);
         }
     }
     let id = |i: usize, j: usize| j * (nx + 1) + i;
@@ -84,16 +92,26 @@ pub fn cuboid(
     shape: Shape,
 ) -> Result<Mesh, MeshError> {
     check_box(&lower, &upper, &n)?;
-    let [nx, ny, nz] = n;
+    let mut lines: [Vec<f64>; 3] = Default::default();
+    for d in 0..3 {
+        lines[d] = Grading::Uniform.lines(lower[d], upper[d], n[d])?;
+    }
+    cuboid_on_lines([&lines[0], &lines[1], &lines[2]], shape)
+}
+
+/// The tensor grid of three sets of coordinate lines, in hexahedra or
+/// tetrahedra.
+pub fn cuboid_on_lines(lines: [&[f64]; 3], shape: Shape) -> Result<Mesh, MeshError> {
+    check_lines(&lines)?;
+    let [xs, ys, zs] = lines;
+    let [nx, ny, nz] = [xs.len() - 1, ys.len() - 1, zs.len() - 1];
+    let lower = [xs[0], ys[0], zs[0]];
+    let upper = [xs[nx], ys[ny], zs[nz]];
     let mut points = Vec::with_capacity((nx + 1) * (ny + 1) * (nz + 1));
-    for k in 0..=nz {
-        for j in 0..=ny {
-            for i in 0..=nx {
-                points.push([
-                    lerp(lower[0], upper[0], i, nx),
-                    lerp(lower[1], upper[1], j, ny),
-                    lerp(lower[2], upper[2], k, nz),
-                ]);
+    for &z in zs {
+        for &y in ys {
+            for &x in xs {
+                points.push([x, y, z]);
             }
         }
     }
@@ -162,11 +180,93 @@ pub fn cuboid(
     finish(3, points, block, &[lower, upper])
 }
 
-fn lerp(a: f64, b: f64, i: usize, n: usize) -> f64 {
-    if i == n {
-        b
-    } else {
-        a + (b - a) * i as f64 / n as f64
+/// How the cells along one axis of a generated box are sized, as in
+/// OpenFOAM's blockMesh: uniform, a geometric progression given by the
+/// ratio of the last cell's size to the first's, or segments
+/// `[length_fraction, cell_fraction, ratio]` each graded that way (fractions
+/// are normalised, so `[[1, 1, 0.1], [1, 1, 10]]` halves the axis with fine
+/// cells in the middle).
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(untagged)]
+pub enum Grading {
+    #[default]
+    #[serde(skip)]
+    Uniform,
+    Ratio(f64),
+    Segments(Vec<[f64; 3]>),
+}
+
+impl Grading {
+    /// The n + 1 coordinate lines from `lo` to `hi`.
+    pub fn lines(&self, lo: f64, hi: f64, n: usize) -> Result<Vec<f64>, MeshError> {
+        let segments = match self {
+            Grading::Uniform => {
+                // a + (b - a) i / n, the generators' lines before grading
+                // existed, to the bit.
+                return Ok((0..=n)
+                    .map(|i| {
+                        if i == n {
+                            hi
+                        } else {
+                            lo + (hi - lo) * i as f64 / n as f64
+                        }
+                    })
+                    .collect());
+            }
+            Grading::Ratio(r) => vec![[1.0, 1.0, *r]],
+            Grading::Segments(s) => s.clone(),
+        };
+        let bad = |what: String| MeshError::Invalid(format!("mesh grading: {what}"));
+        if segments.is_empty() {
+            return Err(bad("needs at least one segment".into()));
+        }
+        for s in &segments {
+            if !s.iter().all(|v| v.is_finite() && *v > 0.0) {
+                return Err(bad(format!(
+                    "segment {s:?}: length fraction, cell fraction and ratio must be positive"
+                )));
+            }
+        }
+        let length: f64 = segments.iter().map(|s| s[0]).sum();
+        let cells: f64 = segments.iter().map(|s| s[1]).sum();
+        // Cells per segment: rounded running totals, so they add up to n.
+        let mut counts = Vec::with_capacity(segments.len());
+        let (mut done, mut share) = (0usize, 0.0);
+        for s in &segments {
+            share += s[1] / cells;
+            let upto = (share * n as f64).round() as usize;
+            counts.push(upto.saturating_sub(done));
+            done = upto.max(done);
+        }
+        if let Some(c) = counts.iter().position(|&c| c == 0) {
+            return Err(bad(format!(
+                "segment {c} gets no cell of the {n} (raise the cell count or its cell fraction)"
+            )));
+        }
+        let mut lines = Vec::with_capacity(n + 1);
+        lines.push(lo);
+        let mut start = lo;
+        for (s, &m) in segments.iter().zip(&counts) {
+            let span = (hi - lo) * s[0] / length;
+            // Sizes h q^k, k = 0..m, with q^(m-1) = ratio.
+            let q = if m > 1 {
+                s[2].powf(1.0 / (m - 1) as f64)
+            } else {
+                1.0
+            };
+            let sizes: Vec<f64> = (0..m).map(|k| q.powi(k as i32)).collect();
+            let total: f64 = sizes.iter().sum();
+            let mut x = 0.0;
+            for h in &sizes[..m - 1] {
+                x += h / total;
+                lines.push(start + span * x);
+            }
+            start += span;
+            lines.push(start);
+        }
+        // The last line is the box's edge exactly, not a rounded sum.
+        *lines.last_mut().expect("n >= 1") = hi;
+        Ok(lines)
     }
 }
 
@@ -174,7 +274,7 @@ fn lower_upper3(lower: &[f64; 2], upper: &[f64; 2]) -> [[f64; 3]; 2] {
     [[lower[0], lower[1], 0.0], [upper[0], upper[1], 0.0]]
 }
 
-fn check_box(lower: &[f64], upper: &[f64], n: &[usize]) -> Result<(), MeshError> {
+pub(crate) fn check_box(lower: &[f64], upper: &[f64], n: &[usize]) -> Result<(), MeshError> {
     for d in 0..n.len() {
         if !(upper[d] > lower[d]) {
             return Err(MeshError::Invalid(format!(
@@ -185,6 +285,23 @@ fn check_box(lower: &[f64], upper: &[f64], n: &[usize]) -> Result<(), MeshError>
         if n[d] == 0 {
             return Err(MeshError::Invalid(format!(
                 "number of cells along axis {d} must be at least 1"
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn check_lines(lines: &[&[f64]]) -> Result<(), MeshError> {
+    for (d, l) in lines.iter().enumerate() {
+        if l.len() < 2 {
+            return Err(MeshError::Invalid(format!(
+                "number of cells along axis {d} must be at least 1"
+            )));
+        }
+        if let Some(w) = l.windows(2).find(|w| !(w[1] > w[0])) {
+            return Err(MeshError::Invalid(format!(
+                "coordinate lines along axis {d} must increase ({} then {})",
+                w[0], w[1]
             )));
         }
     }
@@ -322,5 +439,40 @@ mod tests {
         assert!(rectangle([0.0, 0.0], [0.0, 1.0], 2, 2, Shape::Quad).is_err());
         assert!(rectangle([0.0, 0.0], [1.0, 1.0], 0, 2, Shape::Quad).is_err());
         assert!(rectangle([0.0, 0.0], [1.0, 1.0], 2, 2, Shape::Hexahedron).is_err());
+    }
+
+    #[test]
+    fn graded_lines_follow_the_geometric_progression() {
+        // One segment: sizes h, hq, hq^2, hq^3 with q^3 = 8, so h (1 + 2 + 4 + 8) = 1.
+        let l = Grading::Ratio(8.0).lines(0.0, 1.0, 4).unwrap();
+        let want = [0.0, 1.0 / 15.0, 3.0 / 15.0, 7.0 / 15.0, 1.0];
+        for (a, b) in l.iter().zip(want) {
+            assert!((a - b).abs() < 1e-15, "{l:?}");
+        }
+        // Two mirrored segments: fine at the middle, symmetric about it.
+        let g = Grading::Segments(vec![[1.0, 1.0, 0.1], [1.0, 1.0, 10.0]]);
+        let l = g.lines(-1.0, 1.0, 10).unwrap();
+        assert_eq!(l.len(), 11);
+        assert!((l[5]).abs() < 1e-15);
+        for i in 0..=10 {
+            assert!((l[i] + l[10 - i]).abs() < 1e-14, "{l:?}");
+        }
+        let h: Vec<f64> = l.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!((h[4] / h[0] - 0.1).abs() < 1e-12, "{h:?}");
+        assert!((h[9] / h[5] - 10.0).abs() < 1e-12, "{h:?}");
+        // Uniform is the old a + (b - a) i / n to the bit.
+        let l = Grading::Uniform.lines(0.1, 0.7, 3).unwrap();
+        assert_eq!(l, vec![0.1, 0.1 + 0.6 / 3.0, 0.1 + 0.6 * 2.0 / 3.0, 0.7]);
+    }
+
+    #[test]
+    fn bad_gradings_are_rejected() {
+        let e = Grading::Segments(vec![[1.0, 1.0, 2.0], [1.0, 0.01, 2.0]])
+            .lines(0.0, 1.0, 4)
+            .unwrap_err();
+        assert!(e.to_string().contains("segment 1 gets no cell"), "{e}");
+        assert!(Grading::Ratio(-1.0).lines(0.0, 1.0, 4).is_err());
+        assert!(Grading::Segments(vec![]).lines(0.0, 1.0, 4).is_err());
+        assert!(rectangle_on_lines(&[0.0, 1.0, 0.5], &[0.0, 1.0], Shape::Quad).is_err());
     }
 }
