@@ -20,6 +20,10 @@
 //! heat_flux = 0                      # W/m^2 into the fluid
 //! ```
 //!
+//! `[overlap] heat_storage = false` takes the heat storage of the water the
+//! penalty pins to a solid out of the fluid's equation, leaving it to the
+//! solid (docs/coupling.md, heat storage in the overlap).
+//!
 //! Boundaries the config does not mention are no-slip walls and insulated.
 //! `periodic = ["left", "right"]` identifies two boundaries instead.
 
@@ -194,6 +198,31 @@ pub struct InitialConditions {
     pub temperature: Expr,
 }
 
+/// The fluid where it overlaps a solid (fictitious-domain coupling).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OverlapSettings {
+    /// Whether the fluid the thermal penalty pins to the solid stores heat.
+    /// With `true` (the paper's formulation) both participants store it
+    /// there, so the overlap holds rho_s c_s + rho_f c_f per volume; `false`
+    /// scales each cell's heat storage by its uncovered fraction 1 - chi_c,
+    /// so the solid's own capacity is the overlap's.
+    #[serde(default = "default_heat_storage")]
+    pub heat_storage: bool,
+}
+
+fn default_heat_storage() -> bool {
+    true
+}
+
+impl Default for OverlapSettings {
+    fn default() -> Self {
+        OverlapSettings {
+            heat_storage: default_heat_storage(),
+        }
+    }
+}
+
 fn default_penalty_relaxation_time() -> f64 {
     1e-6
 }
@@ -215,6 +244,8 @@ pub struct FluidConfig {
     pub solver: SolverSettings,
     #[serde(default)]
     pub initial: InitialConditions,
+    #[serde(default)]
+    pub overlap: OverlapSettings,
     /// Conditions per boundary name (or numeric tag written as text).
     #[serde(default)]
     pub boundary: BTreeMap<String, BoundaryCondition>,

@@ -186,11 +186,13 @@ impl FluidParticipant {
                 req.step, req.t
             ));
         }
+        // Before the solve: a fluid that leaves the overlap's heat storage
+        // to the solid reads its cells' solid fraction from it.
+        self.solver.set_solid_fraction(fraction);
         let report = self
             .solver
             .advance(req.dt, &penalty)
             .map_err(|e| e.to_string())?;
-        self.solver.set_solid_fraction(fraction);
         self.last_solve_seconds = report.total_seconds;
         Ok(vec![
             FieldData::new("velocity", 2, self.solver.velocity().to_vec()),

@@ -613,8 +613,10 @@ impl FluidSolver {
         &self.penalty
     }
 
-    /// Report `fraction` as the solid fraction in outputs (a coupled run
-    /// gets it from the transfer, whose weights come from another basis).
+    /// Use `fraction` as the solid fraction, in outputs and, with
+    /// `[overlap] heat_storage = false`, in the next step's heat storage (a
+    /// coupled run gets it from the transfer, whose weights come from
+    /// another basis).
     pub fn set_solid_fraction(&mut self, fraction: Vec<f64>) {
         self.solid_fraction_override = Some(fraction);
     }
@@ -622,15 +624,22 @@ impl FluidSolver {
     /// solid_fraction_i = weight_i / integral of w_i, from the last step's
     /// penalty (or the fraction set by [`set_solid_fraction`](Self::set_solid_fraction)).
     pub fn solid_fraction(&self) -> Vec<f64> {
-        if let Some(f) = &self.solid_fraction_override {
-            return f.clone();
+        self.solid_fraction_with(&self.penalty).into_owned()
+    }
+
+    /// The set fraction, or weight_i / integral of w_i of `node_penalty`.
+    fn solid_fraction_with(&self, node_penalty: &PenaltyData) -> std::borrow::Cow<'_, [f64]> {
+        match &self.solid_fraction_override {
+            Some(f) => std::borrow::Cow::Borrowed(f),
+            None => std::borrow::Cow::Owned(
+                node_penalty
+                    .weight
+                    .iter()
+                    .zip(&self.space.point_integral)
+                    .map(|(w, m)| w / m)
+                    .collect(),
+            ),
         }
-        self.penalty
-            .weight
-            .iter()
-            .zip(&self.space.point_integral)
-            .map(|(w, m)| w / m)
-            .collect()
     }
 
     /// Penalty force density rho (u_i - u~_i) / eps per node (force on the
@@ -861,7 +870,17 @@ impl FluidSolver {
 
         let energy_start = Instant::now();
         let t_hist = history(&self.state.temperature, &self.state.temperature_old);
-        let temperature = self.solve_energy(step, t_new, dt, a0, &velocity, &t_hist, penalty)?;
+        let stored = self.stored_heat_fraction(node_penalty, penalty);
+        let temperature = self.solve_energy(
+            step,
+            t_new,
+            dt,
+            a0,
+            &velocity,
+            &t_hist,
+            penalty,
+            stored.as_deref(),
+        )?;
         report.energy_seconds = energy_start.elapsed().as_secs_f64();
 
         let old = std::mem::replace(&mut self.state.velocity, velocity);
@@ -1183,6 +1202,54 @@ impl FluidSolver {
         p.iter_mut().for_each(|v| *v -= mean);
     }
 
+    /// Per cell, the part of its heat storage the fluid keeps: None (all)
+    /// unless `[overlap] heat_storage = false`, then 1 - chi_c with chi_c
+    /// the cell's solid fraction: on Quad9 its centre node's (whose
+    /// function lies in the cell), on Tri6 the mean of its nodes', zero at
+    /// nodes without penalty. The
+    /// fractions are the coupling's (`set_solid_fraction`, before the step)
+    /// or, standalone, this step's weight / point_integral. Scaling the cell's
+    /// consistent mass keeps the storage positive semidefinite; a lumped
+    /// removal (rho c w_i off the diagonal) leaves modes with negative net
+    /// capacity where water stores more heat than the rock: measured to
+    /// grow without bound at dt = 0.025 s on cases/rock_face.
+    fn stored_heat_fraction(
+        &self,
+        node_penalty: &PenaltyData,
+        penalty: &PenaltyData,
+    ) -> Option<Vec<f64>> {
+        if self.config.overlap.heat_storage || !penalty.thermal {
+            return None;
+        }
+        let fraction = self.solid_fraction_with(node_penalty);
+        // A dof the penalty leaves free (`min_solid_fraction`) is real
+        // fluid: its cell keeps its storage.
+        let dof = &self.space.dof_of_node;
+        let chi = |node: usize| {
+            if penalty.weight[dof[node]] > 0.0 {
+                fraction[node].clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        };
+        Some(
+            self.space
+                .cell_nodes
+                .iter()
+                .enumerate()
+                .map(|(ci, c)| {
+                    let nn = self.space.reference(ci).n_nodes;
+                    let chi_c = if nn == 9 {
+                        chi(c[8])
+                    } else {
+                        (0..nn).map(|a| chi(c[a])).sum::<f64>() / nn as f64
+                    };
+                    1.0 - chi_c
+                })
+                .collect(),
+        )
+    }
+
     #[allow(clippy::too_many_arguments)]
     fn solve_energy(
         &self,
@@ -1193,6 +1260,7 @@ impl FluidSolver {
         velocity: &[f64],
         t_hist: &[f64],
         penalty: &PenaltyData,
+        stored: Option<&[f64]>,
     ) -> Result<Vec<f64>, FluidError> {
         let s = &self.space;
         let n = s.n_dofs;
@@ -1213,6 +1281,9 @@ impl FluidSolver {
             .map(|(ci, (c, g))| {
                 let r = s.reference(ci);
                 let nn = r.n_nodes;
+                // rho c of the heat this cell stores (all of it unless the
+                // overlap's storage is left to the solid).
+                let rc_stored = rc * stored.map_or(1.0, |f| f[ci]);
                 let mut k = [0.0; NN * NN];
                 let mut f = [0.0; NN];
                 for q in 0..r.n_points {
@@ -1254,10 +1325,10 @@ impl FluidSolver {
                     for b in 0..nn {
                         let gb = g.grad[q][b];
                         // rho c (m N_b + w . grad N_b) - k lap N_b
-                        op[b] = rc * (m * r.shape[q][b] + wx * gb[0] + wy * gb[1])
+                        op[b] = rc_stored * m * r.shape[q][b] + rc * (wx * gb[0] + wy * gb[1])
                             - k_cond * g.lap[q][b];
                     }
-                    let load = rc * hq + source;
+                    let load = rc_stored * hq + source;
                     for a in 0..nn {
                         let na = r.shape[q][a];
                         let ga = g.grad[q][a];
@@ -1265,7 +1336,8 @@ impl FluidSolver {
                         f[a] += jxw * (na + sa) * load;
                         for b in 0..nn {
                             let gb = g.grad[q][b];
-                            let galerkin = na * rc * (m * r.shape[q][b] + wx * gb[0] + wy * gb[1])
+                            let galerkin = na
+                                * (rc_stored * m * r.shape[q][b] + rc * (wx * gb[0] + wy * gb[1]))
                                 + k_cond * (ga[0] * gb[0] + ga[1] * gb[1]);
                             k[a * NN + b] += jxw * (galerkin + sa * op[b]);
                         }

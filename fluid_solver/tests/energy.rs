@@ -6,6 +6,7 @@ use common::*;
 use tfsi_fluid::config::ObstacleShape;
 use tfsi_fluid::obstacle::region_weights;
 use tfsi_fluid::{FluidSolver, PenaltyData};
+use tfsi_mesh::generate::Shape;
 use tfsi_mesh::Expr;
 
 const H: f64 = 0.05;
@@ -250,4 +251,80 @@ fn supg_keeps_high_peclet_solution_bounded() {
         gmin < -0.2 || gmax > 1.2,
         "Galerkin was expected to oscillate: {gmin} {gmax}"
     );
+}
+
+/// `[overlap] heat_storage`: a fluid wholly inside a solid whose
+/// temperature rises at 10 K/s. Storing heat, the penalised fluid lags the
+/// solid by eps * 10 K/s (rho c dT/dt = rho c / eps (T_s - T) at steady
+/// lag); leaving the storage to the solid, it has nothing to lag with and
+/// follows exactly.
+#[test]
+fn overlap_heat_storage_sets_the_penalised_fluids_lag() {
+    // Quad9 takes a cell's solid fraction at its centre node, Tri6 the
+    // mean of its six nodes': both must remove all of it when covered.
+    let lag = |storage: bool, shape: Shape| {
+        let cfg = format!(
+            r#"
+            penalty_relaxation_time = 1e-3
+            [material]
+            density = 1000.0
+            viscosity = 1e-3
+            specific_heat = 4200.0
+            conductivity = 0.6
+            [initial]
+            temperature = 300
+            [overlap]
+            heat_storage = {storage}
+            "#
+        );
+        let mut f = solver_on(&cfg, [0.0, 0.0], [1.0, 1.0], 4, 4, shape);
+        let all = ObstacleShape::Box {
+            lower: [-1.0, -1.0],
+            upper: [2.0, 2.0],
+        };
+        let w = region_weights(f.space(), &all, 4);
+        let n = f.n_nodes();
+        let dt = 0.1;
+        // The largest lag behind the solid at t = 1 s, and over all ten
+        // steps (from the first: the step's own penalty sets the storage).
+        let largest = |solid: f64, t: &[f64]| {
+            t.iter()
+                .map(|v| solid - v)
+                .fold(0.0f64, |a, b| if b.abs() > a.abs() { b } else { a })
+        };
+        let mut any_step = 0.0f64;
+        for step in 1..=10 {
+            let solid = 300.0 + 10.0 * dt * step as f64;
+            let pen = PenaltyData::new(w.clone(), vec![0.0; 2 * n], vec![solid; n]);
+            f.advance(dt, &pen).unwrap();
+            any_step = any_step.max(largest(solid, f.temperature()).abs());
+        }
+        (largest(310.0, f.temperature()), any_step)
+    };
+    for shape in [Shape::Quad, Shape::Triangle] {
+        let ((stored, _), (left, left_any_step)) = (lag(true, shape), lag(false, shape));
+        eprintln!(
+            "{shape:?}: lag behind a solid rising at 10 K/s: storing {stored:.3e} K, not storing {left:.3e} K"
+        );
+        // Each dof's lag L_i balances its storage against the penalty
+        // (conduction is negligible beside rho c / eps):
+        // rho c rate integral(N_i) = rho c w_i L_i / eps. On Quad9 w_i is
+        // integral(N_i): L_i = eps rate = 1e-2 K. On Tri6 the penalty's w_i
+        // are the sub-triangles' hat integrals, A/4 of a cell at a midside
+        // node whose P2 function integrates to A/3 (and 0 at the vertices):
+        // the largest lag is 4/3 eps rate.
+        let expected = match shape {
+            Shape::Quad => 1e-2,
+            _ => 4.0 / 3.0 * 1e-2,
+        };
+        assert!(
+            (stored - expected).abs() < 1e-4,
+            "{shape:?}: lag {stored} K, expected {expected} K"
+        );
+        assert!(left.abs() < 1e-9, "{shape:?}: lag {left} K without storage");
+        assert!(
+            left_any_step < 1e-9,
+            "{shape:?}: lag {left_any_step} K without storage in some step"
+        );
+    }
 }
