@@ -38,7 +38,7 @@ pub const ENV_FLUID_OUTPUT: &str = "TFSI_FLUID_OUTPUT";
 
 /// Placeholders the coordinator sets itself from [run], [coupling] and
 /// [fluid.material]; a `[fluid.parameters]` entry must not contradict them.
-const DERIVED: [(&str, &str); 10] = [
+const DERIVED: [(&str, &str); 11] = [
     ("DT", "[run] dt"),
     ("END_TIME", "[run] end_time"),
     ("EPS", "[coupling] penalty_relaxation_time"),
@@ -52,6 +52,7 @@ const DERIVED: [(&str, &str); 10] = [
         "[fluid.material] viscosity, specific_heat, conductivity",
     ),
     ("WRITE_INTERVAL", "[run] write_every"),
+    ("HEAT_STORAGE", "[fluid.overlap] heat_storage"),
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -160,18 +161,19 @@ impl FoamFluid {
         adapter: &Path,
     ) -> Result<Self, OpenFoamError> {
         for key in fluid.keys() {
-            const KEYS: [&str; 6] = [
+            const KEYS: [&str; 7] = [
                 "backend",
                 "case",
                 "processes",
                 "decomposition",
                 "material",
                 "parameters",
+                "overlap",
             ];
             if !KEYS.contains(&key.as_str()) {
                 return Err(config_err(
                     key,
-                    "unknown key for backend = \"openfoam\" (expected case, processes, decomposition, material, parameters; the grid and boundary conditions are the template's, sized by [fluid.parameters])",
+                    "unknown key for backend = \"openfoam\" (expected case, processes, decomposition, material, parameters, overlap; the grid and boundary conditions are the template's, sized by [fluid.parameters])",
                 ));
             }
         }
@@ -303,6 +305,39 @@ impl FoamFluid {
                 return Err(config_err(
                     "parameters",
                     format!("must be a table of NAME = value, got {v}"),
+                ))
+            }
+        }
+        // [fluid.overlap] heat_storage, as for the built-in fluid
+        // (fluid_solver's OverlapSettings): the adapter's heatStorage switch.
+        match fluid.get("overlap") {
+            None => {}
+            Some(toml::Value::Table(o)) => {
+                for (k, v) in o {
+                    match (k.as_str(), v) {
+                        ("heat_storage", toml::Value::Boolean(b)) => parameters.push((
+                            "HEAT_STORAGE".to_string(),
+                            if *b { "yes" } else { "no" }.to_string(),
+                        )),
+                        ("heat_storage", v) => {
+                            return Err(config_err(
+                                "overlap.heat_storage",
+                                format!("must be true or false, got {v}"),
+                            ))
+                        }
+                        _ => {
+                            return Err(config_err(
+                                &format!("overlap.{k}"),
+                                "unknown key (expected heat_storage)",
+                            ))
+                        }
+                    }
+                }
+            }
+            Some(v) => {
+                return Err(config_err(
+                    "overlap",
+                    format!("must be a table (heat_storage = true | false), got {v}"),
                 ))
             }
         }
@@ -538,6 +573,21 @@ parameters = { NX = 4, LX = 0.1, VISCOUS_HEATING = false, T_WALL = "273" }
                 "fluid.material.viscocity",
             ),
             ("NX = 4", "nx = 4", "fluid.parameters.nx"),
+            (
+                "processes = 2",
+                "processes = 2\noverlap = { heat_storage = 1 }",
+                "fluid.overlap.heat_storage",
+            ),
+            (
+                "processes = 2",
+                "processes = 2\noverlap = { heat_capacity = false }",
+                "fluid.overlap.heat_capacity",
+            ),
+            (
+                "NX = 4",
+                "HEAT_STORAGE = false",
+                "[fluid.overlap] heat_storage",
+            ),
             ("NX = 4", "DT = 4", "[run] dt"),
             ("NX = 4", "NU = 4", "fluid.parameters.NU"),
             ("NX = 4", "NX = [4]", "fluid.parameters.NX"),

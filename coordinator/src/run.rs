@@ -97,11 +97,17 @@ fn absolute_mesh_file(table: &mut toml::Table, case_dir: &Path) {
     }
 }
 
-fn number(table: &toml::Table, path: &[&str]) -> Option<f64> {
+/// The value at a dotted path of nested tables.
+fn lookup<'a>(table: &'a toml::Table, path: &[&str]) -> Option<&'a toml::Value> {
     let mut v = table.get(path[0])?;
     for key in &path[1..] {
         v = v.as_table()?.get(*key)?;
     }
+    Some(v)
+}
+
+fn number(table: &toml::Table, path: &[&str]) -> Option<f64> {
+    let v = lookup(table, path)?;
     v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
 }
 
@@ -156,6 +162,16 @@ pub fn prepare(config_path: &Path, output: Option<&Path>) -> Result<Prepared, Up
             overlap.insert("fluid_conductivity".into(), k.into());
             solid.insert("overlap".into(), overlap.into());
         }
+    }
+    // The overlap's heat storage is taken out once: by the solid
+    // (subtract_heat_capacity) or by the fluid (heat_storage = false).
+    let flag = |t: &toml::Table, path: &[&str]| lookup(t, path).and_then(|v| v.as_bool());
+    if flag(&config.fluid, &["overlap", "heat_storage"]) == Some(false)
+        && flag(&solid, &["overlap", "subtract_heat_capacity"]) == Some(true)
+    {
+        return Err(UpError::Case(
+            "`fluid.overlap.heat_storage = false` and `solid.overlap.subtract_heat_capacity = true` both remove the water's heat storage in the overlap; keep one".into(),
+        ));
     }
     let solid_config = dir.join("solid.toml");
     write_toml(&solid_config, &solid)?;

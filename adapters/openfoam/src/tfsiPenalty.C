@@ -28,7 +28,8 @@ Foam::fv::tfsiPenalty::tfsiPenalty
     relaxationTime_(0),
     viscousHeating_(false),
     nu_(0),
-    Cp_(0)
+    Cp_(0),
+    heatStorage_(true)
 {
     read(dict);
 }
@@ -61,9 +62,11 @@ bool Foam::fv::tfsiPenalty::read(const dictionary& dict)
                 << " got nu " << nu_ << ", Cp " << Cp_ << exit(FatalIOError);
         }
     }
+    heatStorage_ = c.lookupOrDefault<Switch>("heatStorage", true);
     Info<< "    tfsiPenalty: relaxation time " << relaxationTime_ << " s on "
         << fieldNames_ << ", viscous heating "
-        << (viscousHeating_ ? "on" : "off") << endl;
+        << (viscousHeating_ ? "on" : "off") << ", heat storage in the overlap "
+        << (heatStorage_ ? "on" : "off (left to the solid)") << endl;
     return true;
 }
 
@@ -144,6 +147,15 @@ void Foam::fv::tfsiPenalty::addSup(fvMatrix<scalar>& eqn, const label fieldi)
     );
     coeff.field() = d.chi/relaxationTime_;
     su.field() += coeff.field()*d.temperature;
+    if (!heatStorage_)
+    {
+        // + chi (T - T_old)/dt cancels that share of ddt(T): the cell
+        // keeps (1 - chi)/dt on its diagonal, never negative.
+        const scalar dt = mesh_.time().deltaTValue();
+        const volScalarField& T = eqn.psi();
+        su.field() -= d.chi/dt*T.oldTime().primitiveField();
+        coeff.field() -= d.chi/dt;
+    }
 
     eqn += su;
     eqn -= fvm::Sp(coeff, eqn.psi());

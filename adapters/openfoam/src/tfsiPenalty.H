@@ -7,7 +7,9 @@
     with eps = penaltyRelaxationTime (s) and chi, U_s, T_s from the
     coordinator (tfsiCoupling functionObject). Optionally adds the viscous
     dissipation 2 nu/Cp symm(grad U):symm(grad U) to T, which this solver's
-    energy equation lacks.
+    energy equation lacks. heatStorage no takes the penalised water's heat
+    storage out of T's equation, chi (T - T_old)/dt (Euler, the only ddt
+    scheme the coupling allows), leaving the overlap's storage to the solid.
 
     system/fvOptions:
         tfsi
@@ -19,6 +21,7 @@
             viscousHeating        yes;    // optional, needs nu and Cp
             nu                    1e-3;   // m2/s
             Cp                    4200;   // J/(kg K)
+            heatStorage           yes;    // optional (default yes)
         }
 */
 #ifndef tfsiPenalty_H
@@ -39,6 +42,7 @@ class tfsiPenalty
     bool viscousHeating_;
     scalar nu_;
     scalar Cp_;
+    bool heatStorage_;
 
 public:
 
