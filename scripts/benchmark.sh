@@ -163,6 +163,30 @@ case $bench in
             [ -f "$runs/rock_alone/fine/solid.pvd" ] && python3 scripts/analysis/rock_alone.py \
                 "$runs"/rock_alone/{coarse,medium,fine} > "$out/rock_alone.md"
         fi
+        # The 1D problem behind the hand estimate, coupled, with the water's
+        # layer resolved (cases/rock_face, seconds): both heat_storage settings.
+        face_case=cases/rock_face/tfsi.toml
+        [ "$backend" = openfoam ] && face_case=cases/rock_face/tfsi_openfoam.toml
+        if [ $figures_only = 0 ]; then
+            for storage in false true; do
+                mkdir -p "$runs/${backend}_rock_face_$storage"
+                # Storing, the covered fluid starts at the rock's temperature
+                # (cases/rock_face/tfsi.toml, [fluid.initial]).
+                sed -e "s/heat_storage = false/heat_storage = $storage/" \
+                    -e "/^heat_storage = true/,\$ s/^temperature = 323.0$/temperature = \"323 + 25 * (1 + signum(0.02 - y))\"/" \
+                    "$face_case" > "$runs/${backend}_rock_face_$storage.toml"
+                "$bin/coordinator" up --quiet --output "$runs/${backend}_rock_face_$storage" \
+                    "$runs/${backend}_rock_face_$storage.toml"
+            done
+        fi
+        [ -f "$runs/${backend}_rock_face_true/solid.pvd" ] && python3 scripts/analysis/rock_face.py \
+            "$runs/${backend}_rock_face_false" "$runs/${backend}_rock_face_true" > "$out/rock_face.md"
+        # The same face under-resolved, shifted, flowing and cut at an angle
+        # (built-in; its OpenFOAM rows when OpenFOAM is there; ten minutes).
+        if [ $figures_only = 0 ] && [ "$backend" = builtin ]; then
+            TFSI_BIN=$bin python3 scripts/analysis/rock_face_study.py "$runs/rock_face_study" \
+                > "$out/rock_face_study.md"
+        fi
         args=()
         for res in coarse medium fine; do
             [ -f "$runs/${backend}_$res/fluid.pvd" ] && args+=("$res=$runs/${backend}_$res")

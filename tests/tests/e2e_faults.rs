@@ -91,6 +91,22 @@ fn an_unknown_config_key_is_named() {
 }
 
 #[test]
+fn the_overlaps_heat_storage_is_removed_once_or_refused() {
+    let text = case("rock_face").replace(
+        "[solid.material]",
+        "[solid.overlap]\nfluid_density = 1000.0\nfluid_specific_heat = 4200.0\nfluid_conductivity = 0.6\nsubtract_heat_capacity = true\n\n[solid.material]",
+    );
+    assert!(text.contains("heat_storage = false") && text.contains("subtract_heat_capacity"));
+    let (out, _) = up("overlap-storage-twice", &text);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("heat_storage = false") && err.contains("subtract_heat_capacity = true"),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_fluid_whose_set_up_fails_after_registering_is_named_with_the_cause() {
     // The built-in fluid registers with its mesh before it builds its solver
     // (so that set-up runs beside the transfer build); a boundary condition

@@ -14,23 +14,9 @@ use common::*;
 
 use std::path::Path;
 use std::process::Command;
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use tfsi_coordinator::record::RunRecord;
-
-#[path = "../../adapters/openfoam/bridge/tests/support/openfoam_ready.rs"]
-mod support;
-
-/// OpenFOAM and a current adapter library, or skip loudly / fail (the rule
-/// shared with the bridge's tests).
-fn openfoam_ready() -> bool {
-    static READY: OnceLock<Result<(), String>> = OnceLock::new();
-    let ready = READY.get_or_init(|| {
-        support::check_openfoam(&workspace().join("adapters/openfoam"), &["--if-stale"])
-    });
-    support::ready_or_skip(ready, "OpenFOAM end-to-end test")
-}
 
 fn openfoam_case(name: &str) -> String {
     std::fs::read_to_string(
@@ -271,7 +257,7 @@ fn column_profile(f: &FluidFields, x: f64, at: &[f64]) -> Vec<(f64, f64)> {
 
 #[test]
 fn couette_on_openfoam_matches_the_analytic_profile_and_the_builtin_fluid() {
-    if !openfoam_ready() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
         return;
     }
     let mut rows = Vec::new();
@@ -349,7 +335,7 @@ fn couette_on_openfoam_matches_the_analytic_profile_and_the_builtin_fluid() {
 
 #[test]
 fn fluid_pvd_is_written_at_the_builtin_fluids_times() {
-    if !openfoam_ready() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
         return;
     }
     // Five transient two-block steps of 0.5 s, every second written: the
@@ -445,7 +431,7 @@ fn solid_heat(run: &Path) -> f64 {
 
 #[test]
 fn two_blocks_on_openfoam_matches_the_series_lines_and_the_builtin_fluid() {
-    if !openfoam_ready() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
         return;
     }
     let mut rows = Vec::new();
@@ -587,7 +573,7 @@ fn builtin_as_one_long_step(name: &str) -> String {
 
 #[test]
 fn openfoam_redriven_from_a_builtin_record_reproduces_its_outputs() {
-    if !openfoam_ready() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
         return;
     }
     let dir = scratch("foam-redrive");
@@ -686,7 +672,7 @@ fn np2_difference(name: &str, text: &str, u_scale: f64) -> (f64, f64) {
 
 #[test]
 fn two_processes_agree_with_serial_through_the_coordinator() {
-    if !openfoam_ready() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
         return;
     }
     // Every rank's cells take part in the transfer; the result is the
@@ -710,7 +696,7 @@ fn two_processes_agree_with_serial_through_the_coordinator() {
 
 #[test]
 fn a_bad_case_is_one_error_naming_the_log_to_read() {
-    if !openfoam_ready() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
         return;
     }
     let text = openfoam_case("couette");
@@ -798,7 +784,7 @@ fn a_bad_case_is_one_error_naming_the_log_to_read() {
 
 #[test]
 fn a_missing_adapter_library_is_one_error_naming_the_log() {
-    if !openfoam_ready() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
         return;
     }
     let dir = scratch("foam-nolib");
@@ -840,7 +826,7 @@ fn solver_pids(case: &Path) -> Vec<u32> {
 
 #[test]
 fn killing_openfoam_mid_run_ends_up_naming_the_fluid() {
-    if !openfoam_ready() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
         return;
     }
     // Many short steps, so that the run is still going when it is killed.
@@ -905,7 +891,7 @@ fn killing_openfoam_mid_run_ends_up_naming_the_fluid() {
 
 #[test]
 fn check_validates_an_openfoam_case() {
-    if !openfoam_ready() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
         return;
     }
     let path = workspace().join("cases/couette/tfsi_openfoam.toml");

@@ -4,6 +4,20 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+#[path = "../../../adapters/openfoam/bridge/tests/support/openfoam_ready.rs"]
+pub mod openfoam_support;
+
+/// OpenFOAM and a current adapter library (checked once per test binary),
+/// or skip `what` loudly / fail: the rule shared with the bridge's tests.
+pub fn openfoam_ready(what: &str) -> bool {
+    static READY: OnceLock<Result<(), String>> = OnceLock::new();
+    let ready = READY.get_or_init(|| {
+        openfoam_support::check_openfoam(&workspace().join("adapters/openfoam"), &["--if-stale"])
+    });
+    openfoam_support::ready_or_skip(ready, what)
+}
 
 /// target/<profile>/ of the running test (its executable is in deps/).
 pub fn bin_dir() -> PathBuf {
@@ -107,17 +121,21 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).to_string()
 }
 
-/// Points, a named point field and its component count from the last VTU
-/// of `participant` in a run directory.
-pub fn last_fields(run: &Path, participant: &str, field: &str) -> (Vec<[f64; 3]>, Vec<f64>, usize) {
-    let dir = run.join(participant);
-    let mut files: Vec<_> = std::fs::read_dir(&dir)
+/// The last VTU of `participant` in a run directory.
+pub fn last_vtu(run: &Path, participant: &str) -> PathBuf {
+    let mut files: Vec<_> = std::fs::read_dir(run.join(participant))
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == "vtu"))
         .collect();
     files.sort();
-    let vtu = std::fs::read_to_string(files.last().unwrap()).unwrap();
+    files.pop().unwrap()
+}
+
+/// Points, a named point field and its component count from the last VTU
+/// of `participant` in a run directory.
+pub fn last_fields(run: &Path, participant: &str, field: &str) -> (Vec<[f64; 3]>, Vec<f64>, usize) {
+    let vtu = std::fs::read_to_string(last_vtu(run, participant)).unwrap();
     let points = data_array(&vtu, "Points");
     let values = data_array(&vtu, field);
     let comps = values.len() / (points.len() / 3);
