@@ -5,7 +5,9 @@ compressive in-plane normal stress (cell values), the mean vertical motion
 of the bottom rocks' top faces (y = 0.25 m; the plain node mean, and since
 session 10 also the mean along the faces and the mid-width value, as
 rock_alone.py), and the heat out of the rocks (steps.csv). These are the quantities of docs/benchmarks/asperities.md's
-skin-grid tables.
+skin-grid tables. A second table gives the wetted faces' temperature
+(boundary nodes off the walls) on the tops and on the slanted sides, the
+faces the hand estimate puts at the 349.16 K contact temperature.
 
     python3 scripts/analysis/rock_state.py RUN_DIR [t ...]   (default 1 2 3 4)
 
@@ -53,6 +55,25 @@ def rock_row(run, t):
     }
 
 
+def wetted_faces(m):
+    """Temperatures of the rocks' wetted-face nodes: the boundary nodes
+    (on an edge of one cell only) off the walls y = 0, 1 m, split into the
+    tops (y = 0.25 or 0.8 m) and the slanted sides."""
+    edges = {}
+    for block in m.cells:
+        corners = block.data[:, :4]
+        for a, b in zip(corners.T, np.roll(corners, -1, axis=1).T):
+            for e in zip(np.minimum(a, b), np.maximum(a, b)):
+                edges[e] = edges.get(e, 0) + 1
+    nodes = np.unique([n for e, count in edges.items() if count == 1 for n in e])
+    y = m.points[nodes, 1]
+    nodes = nodes[(y > 1e-9) & (y < 1.0 - 1e-9)]
+    y = m.points[nodes, 1]
+    temp = np.asarray(m.point_data["temperature"])[nodes]
+    top = (np.abs(y - 0.25) < 1e-9) | (np.abs(y - 0.8) < 1e-9)
+    return temp[top], temp[~top]
+
+
 def main(run, *times):
     times = [float(t) for t in times] or [1.0, 2.0, 3.0, 4.0]
     s = T.steps(run)
@@ -73,6 +94,16 @@ def main(run, *times):
               f"{r['below_water']} / {r['below_freezing']} / {r['above_wall']} (of {r['nodes']}) | "
               f"{r['tension'] / 1e6:.3f} / {r['compression'] / 1e6:.3f} | {r['tops_dy'] * 1e6:.2f} | "
               f"{heat:.3g} | {r['tops_face'] * 1e6:.2f} / {r['tops_mid'] * 1e6:.2f} |")
+    print("\n| t [s] | tops: mean / min / max T [K] | slanted sides: mean / min / max T [K] |")
+    print("|---|---|---|")
+    for t in times:
+        try:
+            m = T.at_time(run, "solid", t)
+        except SystemExit:
+            continue
+        tops, sides = wetted_faces(m)
+        print(f"| {t:g} | {tops.mean():.2f} / {tops.min():.2f} / {tops.max():.2f} | "
+              f"{sides.mean():.2f} / {sides.min():.2f} / {sides.max():.2f} |")
 
 
 if __name__ == "__main__":
