@@ -87,6 +87,12 @@ pub struct SolverSettings {
     /// factorisation (refactorised when it does not reduce the residual
     /// fast enough).
     pub reuse_factorisation: bool,
+    /// Start a repeated step (a coupling iteration after the first) from
+    /// the last attempt's velocity, pressure and factors instead of the
+    /// extrapolation from the past steps. The result then depends on the
+    /// earlier attempts within the nonlinear tolerance, not bitwise; off
+    /// by default for that reason.
+    pub warm_start: bool,
     /// Streamline-upwind Petrov-Galerkin stabilisation of the energy
     /// equation (needed at high Péclet numbers).
     pub supg: bool,
@@ -103,6 +109,7 @@ impl Default for SolverSettings {
             divergence_factor: 1e8,
             refactor_ratio: 0.5,
             reuse_factorisation: true,
+            warm_start: false,
             supg: true,
             viscous_dissipation: true,
         }

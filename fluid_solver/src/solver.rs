@@ -124,6 +124,9 @@ pub struct StepReport {
     pub picard_iterations: usize,
     /// Numeric LU factorisations of the momentum system this step.
     pub factorisations: usize,
+    /// Nonlinear corrections halved because the full one did not reduce
+    /// the residual (each counts as an iteration).
+    pub backtracks: usize,
     /// Final nonlinear residual relative to the right-hand side.
     pub momentum_residual: f64,
     pub assembly_seconds: f64,
@@ -199,6 +202,9 @@ pub struct FluidSolver {
     /// The factorisation at the checkpoint: a repeated step starts from the
     /// same approximate inverse as the first attempt, so it is bitwise the same.
     saved_lu: Option<Arc<Factored>>,
+    /// With `solver.warm_start`: the last solved attempt at a step, as
+    /// (start time, dt, interleaved velocity, pressure).
+    last_attempt: Option<(f64, f64, Vec<f64>, Vec<f64>)>,
     /// Storage of factors no longer used, for the next factorisations.
     retired_momentum_lu: RetiredFactors,
     retired_energy_lu: RetiredFactors,
@@ -435,6 +441,7 @@ impl FluidSolver {
             out_temperature: Vec::new(),
             momentum_lu: None,
             saved_lu: None,
+            last_attempt: None,
             retired_momentum_lu: RetiredFactors::default(),
             retired_energy_lu: RetiredFactors::default(),
         };
@@ -594,8 +601,12 @@ impl FluidSolver {
     /// Go back to the last checkpoint.
     pub fn restore(&mut self) -> Result<(), FluidError> {
         self.state = self.saved.clone().ok_or(FluidError::NoCheckpoint)?;
-        let old = std::mem::replace(&mut self.momentum_lu, self.saved_lu.clone());
-        self.retired_momentum_lu.retire(old);
+        // A warm start keeps the last attempt's factors: they are of the
+        // iterate the repeated step starts from.
+        if !self.config.solver.warm_start {
+            let old = std::mem::replace(&mut self.momentum_lu, self.saved_lu.clone());
+            self.retired_momentum_lu.retire(old);
+        }
         self.refresh_outputs();
         Ok(())
     }
@@ -834,13 +845,22 @@ impl FluidSolver {
                 .collect()
         };
         let u_hist = history(&self.state.velocity, &self.state.velocity_old);
-        let mut u_guess: Vec<f64> = self
-            .state
-            .velocity
-            .iter()
-            .zip(&self.state.velocity_old)
-            .map(|(a, b)| guess_new * a + guess_old * b)
-            .collect();
+        let repeated = self
+            .last_attempt
+            .take()
+            .filter(|(start, h, _, _)| *start == self.state.time && *h == dt);
+        let (mut u_guess, p_guess) = match repeated {
+            Some((_, _, velocity, pressure)) => (velocity, pressure),
+            None => (
+                self.state
+                    .velocity
+                    .iter()
+                    .zip(&self.state.velocity_old)
+                    .map(|(a, b)| guess_new * a + guess_old * b)
+                    .collect(),
+                self.state.pressure.clone(),
+            ),
+        };
         // Prescribed values belong in the guess so the advecting field sees them.
         let g = self.fixed_values(&self.velocity_fixed, t_new);
         // The momentum LU of the last solve is kept as the chord iteration's
@@ -858,6 +878,7 @@ impl FluidSolver {
             a0,
             &u_hist,
             &mut u_guess,
+            &p_guess,
             &g,
             penalty,
             &mut lu,
@@ -865,6 +886,9 @@ impl FluidSolver {
         );
         self.momentum_lu = lu;
         let (velocity, pressure, iterations, residual) = solved?;
+        if self.config.solver.warm_start {
+            self.last_attempt = Some((self.state.time, dt, velocity.clone(), pressure.clone()));
+        }
         report.picard_iterations = iterations;
         report.momentum_residual = residual;
 
@@ -906,6 +930,7 @@ impl FluidSolver {
         a0: f64,
         u_hist: &[f64],
         u_guess: &mut [f64],
+        p_guess: &[f64],
         g: &[f64],
         penalty: &PenaltyData,
         lu: &mut Option<Arc<Factored>>,
@@ -952,7 +977,7 @@ impl FluidSolver {
             x[i] = u_guess[2 * i];
             x[n + i] = u_guess[2 * i + 1];
         }
-        x[2 * n..].copy_from_slice(&self.state.pressure);
+        x[2 * n..].copy_from_slice(p_guess);
         for (&d, &v) in self.momentum.fixed.iter().zip(g) {
             x[d] = v;
         }
@@ -969,6 +994,18 @@ impl FluidSolver {
         let mut force_refactor = false;
         let mut previous_residual = f64::INFINITY;
         let mut x_prev = x.clone();
+        // Backtracking: a correction computed with factors of the iterate it
+        // starts from (`fresh_step`) that does not reduce the residual is
+        // halved, down to MIN_STEP_LENGTH, before it is taken. Newton from
+        // the previous step's state diverged without it on the fitted
+        // asperities grid (1 mm cells at the rock corners) at dt = 0.025 and
+        // 0.1 s; a full step is still taken whenever it reduces the residual,
+        // so the quadratic convergence near the solution is kept.
+        const MIN_STEP_LENGTH: f64 = 1.0 / 64.0;
+        let mut step_length = 1.0;
+        let mut fresh_step = false;
+        let mut x_prev_free: Vec<f64> = Vec::new();
+        let mut correction: Vec<f64> = Vec::new();
         // With a penalty the system mixes rows 1/eps apart in scale, and the
         // residual norm (dominated by the penalty rows) can meet the
         // tolerance while the LU's round-off still sits in the weak rows: a
@@ -980,7 +1017,15 @@ impl FluidSolver {
         let penalised = diag.iter().any(|&d| d > 0.0);
         let mut refined = !penalised;
         let mut node_values = vec![0.0; base.len()];
-        let newton = self.config.solver.linearisation == Linearisation::Newton;
+        // Newton whose corrections keep needing to be halved has left the
+        // region where it converges fast: on the fitted asperities grid it
+        // then stalled near 1e-4 relative (why is not measured: perhaps the
+        // Jacobian, indefinite where the velocity gradient outweighs
+        // rho/dt), while Picard's Oseen matrix still contracts. After the
+        // second halving in a solve the remaining corrections are Picard's.
+        const BACKTRACKS_BEFORE_PICARD: usize = 2;
+        let mut newton = self.config.solver.linearisation == Linearisation::Newton;
+        let mut halvings = 0;
         let sys = &self.momentum;
         for it in 0..=max_it {
             let t0 = Instant::now();
@@ -1012,7 +1057,7 @@ impl FluidSolver {
             }
             let first = *first_residual.get_or_insert(rn);
             tracing::debug!(
-                "fluid: step {step} momentum iteration {it}: residual {:.3e} relative{}",
+                "fluid: step {step} momentum iteration {it}: residual {:.3e} relative, step length {step_length}{}",
                 rn / bn,
                 if stale { " (stale factors)" } else { "" }
             );
@@ -1029,7 +1074,9 @@ impl FluidSolver {
                     return Err(fail(
                         "momentum",
                         format!(
-                            "Picard iteration diverges: residual grew from {first:.3e} to {rn:.3e} in {it} iterations (reduce dt)"
+                            "{} iteration diverges: residual grew from {first:.3e} to {rn:.3e} in {it} iterations ({} backtracks; reduce dt)",
+                            if newton { "Newton" } else { "Picard" },
+                            report.backtracks
                         ),
                     ));
                 }
@@ -1039,13 +1086,7 @@ impl FluidSolver {
                 // The refinement step below: same factors, no refactoring.
                 refined = true;
             }
-            if stale && rn > previous_residual && !converged {
-                x.copy_from_slice(&x_prev);
-                stale = false;
-                force_refactor = true;
-                previous_residual = f64::INFINITY;
-                continue;
-            }
+            // Before any retry below: a retry is an iteration too.
             if it == max_it {
                 return Err(FluidError::NotConverged {
                     step,
@@ -1056,13 +1097,46 @@ impl FluidSolver {
                     tolerance: tol,
                 });
             }
+            if rn > previous_residual && !converged {
+                if fresh_step && step_length > MIN_STEP_LENGTH {
+                    step_length *= 0.5;
+                    report.backtracks += 1;
+                    halvings += 1;
+                    if newton && halvings == BACKTRACKS_BEFORE_PICARD {
+                        newton = false;
+                        force_refactor = true;
+                        tracing::debug!(
+                            "fluid: step {step}: Newton corrections halved twice, Picard from here"
+                        );
+                    }
+                    let trial: Vec<f64> = x_prev_free
+                        .iter()
+                        .zip(&correction)
+                        .map(|(a, d)| a + step_length * d)
+                        .collect();
+                    sys.expand(&trial, g, &mut x);
+                    continue;
+                }
+                if !fresh_step {
+                    // Factors of an older iterate (an earlier step's, or a
+                    // chord step's): undo the correction and refactorise
+                    // at the last good iterate.
+                    x.copy_from_slice(&x_prev);
+                    stale = false;
+                    force_refactor = true;
+                    previous_residual = f64::INFINITY;
+                    continue;
+                }
+                // The shortest step did not help either: take it, and let
+                // the divergence and iteration limits judge.
+            }
             // Chord iterations: keep the factorisation while the residual
             // falls fast enough; the defect correction below converges to
             // the Picard fixed point with any reasonable approximate inverse.
-            if lu.is_none()
+            fresh_step = lu.is_none()
                 || force_refactor
-                || (!converged && rn > self.config.solver.refactor_ratio * previous_residual)
-            {
+                || (!converged && rn > self.config.solver.refactor_ratio * previous_residual);
+            if fresh_step {
                 let t1 = Instant::now();
                 // The old factors lend their storage to the new ones unless
                 // the checkpoint still holds them; then factors retired by a
@@ -1120,6 +1194,9 @@ impl FluidSolver {
             }
             let sol: Vec<f64> = x_free.iter().zip(&delta).map(|(a, b)| a + b).collect();
             sys.expand(&sol, g, &mut x);
+            step_length = 1.0;
+            x_prev_free = x_free;
+            correction = delta;
         }
         unreachable!("the loop returns at it == max_it")
     }

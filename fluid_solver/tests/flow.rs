@@ -270,3 +270,52 @@ fn lid_driven_cavity_re100_on_triangles_matches_ghia() {
         "deviation from Ghia: u {du}, v {dv}"
     );
 }
+
+/// Newton from rest on the steady cavity at Re = 1000: the full Newton
+/// correction from u = 0 overshoots (the residual grows), so the iteration
+/// halves it until the residual falls, and still reaches the discrete
+/// solution Picard's iteration reaches (the same nonlinear residual).
+#[test]
+fn newton_backtracks_to_the_re1000_cavity_solution_from_rest() {
+    let run = |linearisation: &str| {
+        let cfg = format!(
+            r#"
+            [solver]
+            linearisation = "{linearisation}"
+            max_nonlinear_iterations = 400
+            refactor_ratio = 0.01
+            [material]
+            density = 1.0
+            viscosity = 0.001
+            specific_heat = 1.0
+            conductivity = 1.0
+            [time]
+            scheme = "steady"
+            [boundary.top]
+            velocity = [1, 0]
+            "#
+        );
+        let mut f = solver_on(&cfg, [0.0, 0.0], [1.0, 1.0], 16, 16, Shape::Quad);
+        let r = f.advance(1.0, &PenaltyData::none(f.n_nodes()));
+        (r, f)
+    };
+    let (newton, fn_) = run("newton");
+    let newton = newton.unwrap();
+    let (picard, fp) = run("picard");
+    let picard = picard.unwrap();
+    eprintln!(
+        "Re 1000 cavity 16x16: Newton {} iterations ({} backtracks), Picard {}",
+        newton.picard_iterations, newton.backtracks, picard.picard_iterations
+    );
+    assert!(newton.backtracks > 0, "no correction was halved");
+    let diff = fp
+        .velocity()
+        .iter()
+        .zip(fn_.velocity())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        diff < 1e-6,
+        "Picard and Newton differ by {diff} (lid speed 1)"
+    );
+}

@@ -239,6 +239,61 @@ fn checkpoint_restore_repeats_a_step_bitwise() {
     assert_eq!(r.step, 3);
 }
 
+/// With `solver.warm_start` a repeated step starts from the last attempt:
+/// it reaches the same discrete solution (within the nonlinear tolerance,
+/// not bitwise) in fewer iterations, and a step after a commit starts from
+/// the extrapolation again (the last attempt is of another step).
+#[test]
+fn a_warm_started_repeated_step_reaches_the_same_solution_in_fewer_iterations() {
+    let cfg = format!("[solver]\nwarm_start = true\nmax_nonlinear_iterations = 50\n{UNSTEADY}");
+    let mut f = solver(&cfg, [0.0, 0.0], [1.0, 0.4], 10, 4);
+    let disk = ObstacleShape::Disk {
+        centre: [0.4, 0.2],
+        radius: 0.08,
+    };
+    let w = region_weights(f.space(), &disk, 8);
+    let zero = [Expr::constant(0.0), Expr::constant(0.0)];
+    let hot = Expr::constant(2.0);
+    let pen = obstacle_penalty(f.space(), &w, &zero, Some(&hot), 0.0);
+    f.advance(0.05, &pen).unwrap();
+    f.checkpoint();
+    let first = f.advance(0.05, &pen).unwrap();
+    let u1 = f.velocity().to_vec();
+    f.restore().unwrap();
+    let repeated = f.advance(0.05, &pen).unwrap();
+    let scale = u1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let diff = u1
+        .iter()
+        .zip(f.velocity())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        diff <= 1e-8 * scale,
+        "repeated step off by {diff} (max |u| {scale})"
+    );
+    assert!(
+        repeated.picard_iterations < first.picard_iterations,
+        "repeated step took {} iterations, the first {}",
+        repeated.picard_iterations,
+        first.picard_iterations
+    );
+    // The next step is a new one: it starts from the extrapolation and
+    // matches a solver that never repeated a step.
+    f.checkpoint();
+    f.advance(0.05, &pen).unwrap();
+    let mut cold = solver(&cfg, [0.0, 0.0], [1.0, 0.4], 10, 4);
+    for _ in 0..3 {
+        cold.advance(0.05, &pen).unwrap();
+    }
+    let diff = cold
+        .velocity()
+        .iter()
+        .zip(f.velocity())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(diff <= 1e-8 * scale, "step 3 off by {diff}");
+}
+
 /// Flow past a penalised disk: the velocity at nodes fully inside falls
 /// linearly with eps (Brinkman penalisation, the penalty force stays O(1)).
 #[test]
