@@ -1172,6 +1172,16 @@ impl FluidSolver {
                 })?));
                 report.factor_seconds += t1.elapsed().as_secs_f64();
                 report.factorisations += 1;
+                if tracing::enabled!(tracing::Level::DEBUG) {
+                    // How well the fresh factors solve their own matrix.
+                    let mut d = r.clone();
+                    lu.as_ref().expect("just factorised").solve_in_place(&mut d);
+                    let linear = norm(&sys.residual(matrix, &r, &d)) / rn.max(f64::MIN_POSITIVE);
+                    tracing::debug!(
+                        "fluid: step {step} momentum iteration {it}: {} factors, linear residual {linear:.2e} relative",
+                        if newton { "Newton" } else { "Picard" }
+                    );
+                }
                 stale = false;
                 force_refactor = false;
             }
