@@ -187,6 +187,47 @@ case $bench in
             TFSI_BIN=$bin python3 scripts/analysis/rock_face_study.py "$runs/rock_face_study" \
                 > "$out/rock_face_study.md"
         fi
+        # The rocks in still water on fluid grids fitted to their faces
+        # (cases/asperities/tfsi_fitted_still.toml to 1 s; 4 and 2 mm are
+        # committed, 1 mm is meshed when gmsh is there; 2-6 min each).
+        if [ "$backend" = builtin ]; then
+            fitted=()
+            for h in 4 2 1; do
+                msh=cases/asperities/channel_fitted_${h}mm.msh
+                if [ ! -f "$msh" ] && [ $figures_only = 0 ]; then
+                    msh=$runs/channel_fitted_${h}mm.msh
+                    if command -v gmsh >/dev/null; then
+                        gmsh -2 -format msh41 -setnumber hface 0.00$h \
+                            cases/asperities/channel_fitted.geo -o "$msh" >/dev/null
+                    else
+                        echo "benchmark.sh: no gmsh, so no ${h} mm fitted grid (pip install gmsh)" >&2
+                        continue
+                    fi
+                fi
+                d=$runs/fitted_still_${h}mm
+                if [ $figures_only = 0 ]; then
+                    sed -e "s|^end_time = 4.0|end_time = 1.0|" \
+                        -e "s|file = \"channel_fitted_2mm.msh\"|file = \"$(realpath "$msh")\"|" \
+                        -e "s|file = \"asperities_fine.msh\"|file = \"$(realpath cases/asperities/asperities_fine.msh)\"|" \
+                        cases/asperities/tfsi_fitted_still.toml > "$d.toml"
+                    "$bin/coordinator" up --quiet --output "$d" "$d.toml"
+                fi
+                [ -f "$d/solid.pvd" ] && fitted+=("$d")
+            done
+            if [ ${#fitted[@]} -gt 0 ]; then
+                {
+                    echo "# Benchmark 4's rocks in still water on fitted fluid grids"
+                    echo
+                    echo "cases/asperities/tfsi_fitted_still.toml to 1 s; written by scripts/benchmark.sh asperities (rock_state.py, rock_alone.py)."
+                    for d in "${fitted[@]}"; do
+                        echo; echo "## $(basename "$d")"; echo
+                        python3 scripts/analysis/rock_state.py "$d" 0.5 1
+                        # The hand's layers at the rock's cells (its title lines off).
+                        python3 scripts/analysis/rock_alone.py "$d" | tail -n +4
+                    done
+                } > "$out/fitted_still.md"
+            fi
+        fi
         args=()
         for res in coarse medium fine; do
             [ -f "$runs/${backend}_$res/fluid.pvd" ] && args+=("$res=$runs/${backend}_$res")
