@@ -180,3 +180,53 @@ fn asperities_min_solid_fraction_keeps_the_rocks_within_their_data_bounds() {
         ts[i_s]
     );
 }
+
+/// Benchmark 4's rocks in still water on a fluid grid fitted to their
+/// faces (cases/asperities/tfsi_fitted_still.toml on its 4 mm grid, to
+/// 0.5 s): with no fluid cell cut by a face and the overlap's heat stored
+/// by the rock alone, the cold skin of the cut grids is gone. The rock
+/// stays between the water's 323 K and the base's 473 K (the maximum
+/// principle; the cut grids put it at 280-290 K), and the bottom rocks'
+/// tops sit near the hand estimate's contact temperature of rock and
+/// still water, 349.16 K (on the cut grids 305-325 K: more than the
+/// whole drop from 373 K below it; here within a quarter of it).
+#[test]
+fn asperities_in_still_water_on_the_fitted_grid_have_no_cold_skin() {
+    let dir = workspace().join("cases/asperities");
+    let text = std::fs::read_to_string(dir.join("tfsi_fitted_still.toml")).unwrap();
+    let case = text
+        .replace(
+            "file = \"asperities_fine.msh\"",
+            &mesh_file(&dir, "asperities_fine.msh"),
+        )
+        .replace(
+            "file = \"channel_fitted_2mm.msh\"",
+            &mesh_file(&dir, "channel_fitted_4mm.msh"),
+        )
+        .replace("end_time = 4.0", "end_time = 0.5");
+    assert_eq!(case.matches(".msh\"").count(), 2);
+    assert!(case.contains("end_time = 0.5"));
+    let (out, run) = up("asperities-fitted-still", &case);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let (points, temperature, _) = last_fields(&run, "solid", "temperature");
+    let (t_min, t_max) = temperature
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &t| {
+            (lo.min(t), hi.max(t))
+        });
+    assert!(
+        t_min >= 323.0 && t_max <= 473.0 + 1e-9,
+        "rock temperature {t_min} .. {t_max} K, outside the data's 323 .. 473 K"
+    );
+    let tops: Vec<f64> = (0..points.len())
+        .filter(|&i| (points[i][1] - 0.25).abs() < 1e-9)
+        .map(|i| temperature[i])
+        .collect();
+    assert!(tops.len() > 10);
+    let tops_mean = tops.iter().sum::<f64>() / tops.len() as f64;
+    let contact = 349.16;
+    assert!(
+        (tops_mean - contact).abs() < 0.25 * (373.0 - contact),
+        "bottom tops at {tops_mean} K, contact temperature {contact} K"
+    );
+}
