@@ -1004,7 +1004,7 @@ impl FluidSolver {
         const MIN_STEP_LENGTH: f64 = 1.0 / 64.0;
         let mut step_length = 1.0;
         let mut fresh_step = false;
-        let mut x_prev_free: Vec<f64> = Vec::new();
+        // The last correction, from x_prev.
         let mut correction: Vec<f64> = Vec::new();
         // With a penalty the system mixes rows 1/eps apart in scale, and the
         // residual norm (dominated by the penalty rows) can meet the
@@ -1025,7 +1025,6 @@ impl FluidSolver {
         // second halving in a solve the remaining corrections are Picard's.
         const BACKTRACKS_BEFORE_PICARD: usize = 2;
         let mut newton = self.config.solver.linearisation == Linearisation::Newton;
-        let mut halvings = 0;
         let sys = &self.momentum;
         for it in 0..=max_it {
             let t0 = Instant::now();
@@ -1101,15 +1100,15 @@ impl FluidSolver {
                 if fresh_step && step_length > MIN_STEP_LENGTH {
                     step_length *= 0.5;
                     report.backtracks += 1;
-                    halvings += 1;
-                    if newton && halvings == BACKTRACKS_BEFORE_PICARD {
+                    if newton && report.backtracks == BACKTRACKS_BEFORE_PICARD {
                         newton = false;
                         force_refactor = true;
                         tracing::debug!(
                             "fluid: step {step}: Newton corrections halved twice, Picard from here"
                         );
                     }
-                    let trial: Vec<f64> = x_prev_free
+                    let trial: Vec<f64> = sys
+                        .restrict(&x_prev)
                         .iter()
                         .zip(&correction)
                         .map(|(a, d)| a + step_length * d)
@@ -1205,7 +1204,6 @@ impl FluidSolver {
             let sol: Vec<f64> = x_free.iter().zip(&delta).map(|(a, b)| a + b).collect();
             sys.expand(&sol, g, &mut x);
             step_length = 1.0;
-            x_prev_free = x_free;
             correction = delta;
         }
         unreachable!("the loop returns at it == max_it")
