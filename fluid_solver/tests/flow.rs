@@ -175,6 +175,36 @@ fn cavity(n: usize, shape: Shape) -> (f64, f64) {
     (du, dv)
 }
 
+/// The steady lid-driven unit cavity (lid speed 1, density 1) at
+/// Re = 1 / `viscosity` on n x n cells, not yet solved.
+fn cavity_solver(
+    n: usize,
+    shape: Shape,
+    linearisation: &str,
+    refactor_ratio: f64,
+    viscosity: f64,
+    max_iterations: usize,
+) -> FluidSolver {
+    let cfg = format!(
+        r#"
+        [solver]
+        linearisation = "{linearisation}"
+        refactor_ratio = {refactor_ratio}
+        max_nonlinear_iterations = {max_iterations}
+        [material]
+        density = 1.0
+        viscosity = {viscosity}
+        specific_heat = 1.0
+        conductivity = 1.0
+        [time]
+        scheme = "steady"
+        [boundary.top]
+        velocity = [1, 0]
+        "#
+    );
+    solver_on(&cfg, [0.0, 0.0], [1.0, 1.0], n, n, shape)
+}
+
 /// The Re = 100 cavity with the given linearisation and refactorisation
 /// ratio: deviations from Ghia (u, v), the nonlinear iterations, and the
 /// solver (for its fields).
@@ -184,23 +214,7 @@ fn cavity_with(
     linearisation: &str,
     refactor_ratio: f64,
 ) -> (f64, f64, usize, FluidSolver) {
-    let cfg = format!(
-        r#"
-        [solver]
-        linearisation = "{linearisation}"
-        refactor_ratio = {refactor_ratio}
-        [material]
-        density = 1.0
-        viscosity = 0.01
-        specific_heat = 1.0
-        conductivity = 1.0
-        [time]
-        scheme = "steady"
-        [boundary.top]
-        velocity = [1, 0]
-        "#
-    );
-    let mut f = solver_on(&cfg, [0.0, 0.0], [1.0, 1.0], n, n, shape);
+    let mut f = cavity_solver(n, shape, linearisation, refactor_ratio, 0.01, 50);
     let r = f.advance(1.0, &PenaltyData::none(f.n_nodes())).unwrap();
     let mut du: f64 = 0.0;
     let mut dv: f64 = 0.0;
@@ -232,12 +246,7 @@ fn newton_solves_the_cavity_picard_solves_in_fewer_iterations() {
         "Newton against Ghia: u {du_n}, v {dv_n}"
     );
     assert!((du_n - du_p).abs() < 1e-6 && (dv_n - dv_p).abs() < 1e-6);
-    let (up, un) = (picard.velocity(), newton.velocity());
-    let diff = up
-        .iter()
-        .zip(un)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let diff = max_abs_diff(picard.velocity(), newton.velocity());
     assert!(
         diff < 1e-7,
         "Picard and Newton velocities differ by {diff} (lid speed 1)"
@@ -278,24 +287,7 @@ fn lid_driven_cavity_re100_on_triangles_matches_ghia() {
 #[test]
 fn newton_backtracks_to_the_re1000_cavity_solution_from_rest() {
     let run = |linearisation: &str| {
-        let cfg = format!(
-            r#"
-            [solver]
-            linearisation = "{linearisation}"
-            max_nonlinear_iterations = 400
-            refactor_ratio = 0.01
-            [material]
-            density = 1.0
-            viscosity = 0.001
-            specific_heat = 1.0
-            conductivity = 1.0
-            [time]
-            scheme = "steady"
-            [boundary.top]
-            velocity = [1, 0]
-            "#
-        );
-        let mut f = solver_on(&cfg, [0.0, 0.0], [1.0, 1.0], 16, 16, Shape::Quad);
+        let mut f = cavity_solver(16, Shape::Quad, linearisation, 0.01, 0.001, 400);
         let r = f.advance(1.0, &PenaltyData::none(f.n_nodes()));
         (r, f)
     };
@@ -308,12 +300,7 @@ fn newton_backtracks_to_the_re1000_cavity_solution_from_rest() {
         newton.picard_iterations, newton.backtracks, picard.picard_iterations
     );
     assert!(newton.backtracks > 0, "no correction was halved");
-    let diff = fp
-        .velocity()
-        .iter()
-        .zip(fn_.velocity())
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let diff = max_abs_diff(fp.velocity(), fn_.velocity());
     assert!(
         diff < 1e-6,
         "Picard and Newton differ by {diff} (lid speed 1)"

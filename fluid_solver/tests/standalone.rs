@@ -196,20 +196,25 @@ const UNSTEADY: &str = r#"
     outflow = true
 "#;
 
+/// The penalty of a disk (radius 0.08 at (0.4, 0.2)) at temperature 2,
+/// moving along x at `speed`, on `f`'s grid: the repeated-step tests' input.
+fn hot_disk_penalty(f: &tfsi_fluid::FluidSolver, speed: f64) -> PenaltyData {
+    let disk = ObstacleShape::Disk {
+        centre: [0.4, 0.2],
+        radius: 0.08,
+    };
+    let w = region_weights(f.space(), &disk, 8);
+    let velocity = [Expr::constant(speed), Expr::constant(0.0)];
+    obstacle_penalty(f.space(), &w, &velocity, Some(&Expr::constant(2.0)), 0.0)
+}
+
 /// The coupling repeats a step from its checkpoint: the same inputs must
 /// give the same fields to the bit, other inputs other fields, and BDF2's
 /// history must come back with the state.
 #[test]
 fn checkpoint_restore_repeats_a_step_bitwise() {
     let mut f = solver(UNSTEADY, [0.0, 0.0], [1.0, 0.4], 10, 4);
-    let disk = ObstacleShape::Disk {
-        centre: [0.4, 0.2],
-        radius: 0.08,
-    };
-    let w = region_weights(f.space(), &disk, 8);
-    let zero = [Expr::constant(0.0), Expr::constant(0.0)];
-    let hot = Expr::constant(2.0);
-    let pen = obstacle_penalty(f.space(), &w, &zero, Some(&hot), 0.0);
+    let pen = hot_disk_penalty(&f, 0.0);
     for _ in 0..2 {
         f.advance(0.05, &pen).unwrap();
     }
@@ -222,12 +227,7 @@ fn checkpoint_restore_repeats_a_step_bitwise() {
     );
     // A different penalty (the obstacle moving) changes the result ...
     f.restore().unwrap();
-    let moving = [Expr::constant(0.1), Expr::constant(0.0)];
-    f.advance(
-        0.05,
-        &obstacle_penalty(f.space(), &w, &moving, Some(&hot), 0.0),
-    )
-    .unwrap();
+    f.advance(0.05, &hot_disk_penalty(&f, 0.1)).unwrap();
     assert_ne!(f.velocity(), &u1[..]);
     // ... and repeating the original step reproduces it exactly.
     f.restore().unwrap();
@@ -247,14 +247,7 @@ fn checkpoint_restore_repeats_a_step_bitwise() {
 fn a_warm_started_repeated_step_reaches_the_same_solution_in_fewer_iterations() {
     let cfg = format!("[solver]\nwarm_start = true\nmax_nonlinear_iterations = 50\n{UNSTEADY}");
     let mut f = solver(&cfg, [0.0, 0.0], [1.0, 0.4], 10, 4);
-    let disk = ObstacleShape::Disk {
-        centre: [0.4, 0.2],
-        radius: 0.08,
-    };
-    let w = region_weights(f.space(), &disk, 8);
-    let zero = [Expr::constant(0.0), Expr::constant(0.0)];
-    let hot = Expr::constant(2.0);
-    let pen = obstacle_penalty(f.space(), &w, &zero, Some(&hot), 0.0);
+    let pen = hot_disk_penalty(&f, 0.0);
     f.advance(0.05, &pen).unwrap();
     f.checkpoint();
     let first = f.advance(0.05, &pen).unwrap();
@@ -262,11 +255,7 @@ fn a_warm_started_repeated_step_reaches_the_same_solution_in_fewer_iterations() 
     f.restore().unwrap();
     let repeated = f.advance(0.05, &pen).unwrap();
     let scale = u1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let diff = u1
-        .iter()
-        .zip(f.velocity())
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let diff = max_abs_diff(&u1, f.velocity());
     assert!(
         diff <= 1e-8 * scale,
         "repeated step off by {diff} (max |u| {scale})"
@@ -285,12 +274,7 @@ fn a_warm_started_repeated_step_reaches_the_same_solution_in_fewer_iterations() 
     for _ in 0..3 {
         cold.advance(0.05, &pen).unwrap();
     }
-    let diff = cold
-        .velocity()
-        .iter()
-        .zip(f.velocity())
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let diff = max_abs_diff(cold.velocity(), f.velocity());
     assert!(diff <= 1e-8 * scale, "step 3 off by {diff}");
 }
 

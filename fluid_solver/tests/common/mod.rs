@@ -40,3 +40,11 @@ pub fn solver_on(
 pub fn rate(coarse: f64, fine: f64) -> f64 {
     (coarse / fine).log2()
 }
+
+/// Largest |a_i - b_i|.
+pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
