@@ -222,8 +222,7 @@ case $bench in
                     for d in "${fitted[@]}"; do
                         echo; echo "## $(basename "$d")"; echo
                         python3 scripts/analysis/rock_state.py "$d" 0.5 1
-                        # The hand's layers at the rock's cells (its title lines off).
-                        python3 scripts/analysis/rock_alone.py "$d" | tail -n +4
+                        python3 scripts/analysis/rock_alone.py --tables-only "$d"
                     done
                 } > "$out/fitted_still.md"
             fi

@@ -17,6 +17,8 @@ thermal resolution). Cells are taken at mid-width of the bottom rocks
 (x = 1.5 and 3.5 m): those on the top face and those on the base.
 
     python3 scripts/analysis/rock_alone.py RUN [RUN ...]     compare runs
+    python3 scripts/analysis/rock_alone.py --tables-only RUN ...   the same
+        without the page title (coupled runs: scripts/benchmark.sh)
     python3 scripts/analysis/rock_alone.py --run OUT         run the three rock
         levels with target/release/tfsi-solid into OUT/{coarse,medium,fine},
         then compare (TFSI_SOLID=path overrides the binary)
@@ -159,10 +161,14 @@ def run_levels(out):
 def main(args):
     if not args:
         raise SystemExit(__doc__)
-    runs = run_levels(args[1]) if args[0] == "--run" else args
-    print("# Benchmark 4's rocks alone against the hand estimate's 1D layers\n")
-    print("cases/asperities/rock_alone.toml on each rock level; written by "
-          "scripts/analysis/rock_alone.py (docs/benchmarks/asperities.md, \"The rocks alone\").")
+    # --tables-only: the tables of other runs (coupled ones) without the
+    # rocks-alone page's title.
+    tables_only = args[0] == "--tables-only"
+    runs = run_levels(args[1]) if args[0] == "--run" else args[1:] if tables_only else args
+    if not tables_only:
+        print("# Benchmark 4's rocks alone against the hand estimate's 1D layers\n")
+        print("cases/asperities/rock_alone.toml on each rock level; written by "
+              "scripts/analysis/rock_alone.py (docs/benchmarks/asperities.md, \"The rocks alone\").")
     for run in runs:
         report(run)
 

@@ -28,11 +28,15 @@ from rock_alone import top_face_lift  # noqa: E402
 T_WATER, T_FREEZE, T_WALL = 323.0, 273.0, 473.0
 
 
-def rock_row(run, t):
+def solid_at(run, t):
+    """The solid's VTU at t, or None when the run wrote none then."""
     try:
-        m = T.at_time(run, "solid", t)
+        return T.at_time(run, "solid", t)
     except SystemExit:
         return None
+
+
+def rock_row(m, t):
     temp = np.asarray(m.point_data["temperature"])
     k = int(temp.argmin())
     # `coordinator replay --export` writes no stresses.
@@ -83,11 +87,12 @@ def main(run, *times):
           "most tensile / compressive stress [MPa] | bottom tops' mean vertical motion [um] | "
           "heat out of the rocks [W/m] | bottom tops: face mean / mid-width [um] |")
     print("|---|---|---|---|---|---|---|")
+    meshes = {t: solid_at(run, t) for t in times}
     for t in times:
-        r = rock_row(run, t)
-        if r is None:
+        if meshes[t] is None:
             print(f"| {t:g} | missing | | | | | |")
             continue
+        r = rock_row(meshes[t], t)
         i = int(np.argmin(np.abs(s["time"] - t)))
         heat = -s["heat_rate"][i] if abs(s["time"][i] - t) < 1e-6 else float("nan")
         print(f"| {t:g} | {r['T_min']:.2f} ({r['where'][0]:.3f}, {r['where'][1]:.3f} m) | "
@@ -97,11 +102,9 @@ def main(run, *times):
     print("\n| t [s] | tops: mean / min / max T [K] | slanted sides: mean / min / max T [K] |")
     print("|---|---|---|")
     for t in times:
-        try:
-            m = T.at_time(run, "solid", t)
-        except SystemExit:
+        if meshes[t] is None:
             continue
-        tops, sides = wetted_faces(m)
+        tops, sides = wetted_faces(meshes[t])
         print(f"| {t:g} | {tops.mean():.2f} / {tops.min():.2f} / {tops.max():.2f} | "
               f"{sides.mean():.2f} / {sides.min():.2f} / {sides.max():.2f} |")
 
