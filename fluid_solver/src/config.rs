@@ -96,6 +96,17 @@ pub struct SolverSettings {
     /// Streamline-upwind Petrov-Galerkin stabilisation of the energy
     /// equation (needed at high Péclet numbers).
     pub supg: bool,
+    /// SUPG stabilisation of the momentum equations (for cell Reynolds
+    /// numbers far above 1). Residual-based, so consistent: the Poiseuille
+    /// and Couette solutions stay exact. Off by default so that the
+    /// benchmarks' documented results keep their method.
+    pub momentum_supg: bool,
+    /// Isotropic discontinuity capturing in the energy equation: a second
+    /// solve of each step with the conductivity raised where the first
+    /// solution's strong residual is large against its gradient (layers
+    /// the cells do not resolve, where SUPG's second-order solution over-
+    /// and undershoots). Off by default.
+    pub discontinuity_capturing: bool,
     /// Include sigma : grad u = 2 mu eps(u) : eps(u) as a heat source.
     pub viscous_dissipation: bool,
 }
@@ -111,6 +122,8 @@ impl Default for SolverSettings {
             reuse_factorisation: true,
             warm_start: false,
             supg: true,
+            momentum_supg: false,
+            discontinuity_capturing: false,
             viscous_dissipation: true,
         }
     }

@@ -15,7 +15,7 @@ use tfsi_mesh::{Expr, Mesh};
 use tfsi_protocol::FLUID_OUTPUT_FIELDS;
 
 use crate::config::{FluidConfig, Linearisation, Scheme, ThermalCondition, VelocityCondition};
-use crate::space::{Space, NN, NP};
+use crate::space::{CellGeometry, Reference, Space, NN, NP};
 use crate::system::{
     momentum_nodes, Blocks, Factored, MomentumColumns, ReducedSystem, RetiredFactors, ScalarColumns,
 };
@@ -904,6 +904,7 @@ impl FluidSolver {
             &t_hist,
             penalty,
             stored.as_deref(),
+            &self.solid_cells(node_penalty, penalty),
         )?;
         report.energy_seconds = energy_start.elapsed().as_secs_f64();
 
@@ -961,6 +962,15 @@ impl FluidSolver {
 
         // Right-hand side: rho M history + rho g + penalty rho w/eps u~.
         let mut b = vec![0.0; 2 * n + np];
+        // The loads rho (history + g) per component at the nodes, which
+        // momentum SUPG also tests with its streamline functions.
+        let loads: Option<[Vec<f64>; 2]> = self.config.solver.momentum_supg.then(|| {
+            std::array::from_fn(|c| {
+                (0..n)
+                    .map(|i| rho * (u_hist[2 * i + c] + self.config.gravity[c]))
+                    .collect()
+            })
+        });
         for c in 0..2 {
             let hist: Vec<f64> = (0..n).map(|i| u_hist[2 * i + c]).collect();
             let mh = pattern_mul(s, &self.mass, &hist);
@@ -970,6 +980,7 @@ impl FluidSolver {
                     + diag[i] * penalty.velocity[2 * i + c];
             }
         }
+        let mut b_iterate = b.clone();
 
         // Global unknown vector [ux, uy, p] with the prescribed values set.
         let mut x = vec![0.0; 2 * n + np];
@@ -1031,18 +1042,32 @@ impl FluidSolver {
             // Picard: advect with the current iterate. Its matrix gives the
             // residual in either linearisation (A(x) x is the full nonlinear
             // operator, convection included).
-            let conv = self.convection(&x[..n], &x[n..2 * n]);
-            for ((v, b0), c) in node_values.iter_mut().zip(&base).zip(&conv) {
-                *v = b0 + rho * c;
+            let advection = self.advection(&x[..n], &x[n..2 * n], a0 / dt);
+            for ((v, b0), c) in node_values.iter_mut().zip(&base).zip(&advection.node) {
+                *v = b0 + c;
+            }
+            // SUPG's right-hand side: the streamline functions tested
+            // against the loads (mass-like block times the nodal loads).
+            if let (Some(streamline), Some(loads)) = (&advection.streamline, &loads) {
+                for (c, load) in loads.iter().enumerate() {
+                    let tested = pattern_mul(s, &streamline.mass, load);
+                    for i in 0..n {
+                        b_iterate[c * n + i] = b[c * n + i] + tested[i];
+                    }
+                }
             }
             let blocks = Blocks {
                 node: &node_values,
                 diag: &diag,
                 div: [&self.div[0], &self.div[1]],
                 reaction: None,
+                streamline_grad: advection
+                    .streamline
+                    .as_ref()
+                    .map(|st| [st.grad[0].as_slice(), st.grad[1].as_slice()]),
             };
             let values = sys.values(&blocks);
-            let rhs = sys.reduced_rhs(&blocks, &b, g);
+            let rhs = sys.reduced_rhs(&blocks, &b_iterate, g);
             let x_free = sys.restrict(&x);
             let r = sys.residual(&values, &rhs, &x_free);
             report.assembly_seconds += t0.elapsed().as_secs_f64();
@@ -1149,7 +1174,7 @@ impl FluidSolver {
                 // reaction of the iterate's gradient.
                 let jacobian;
                 let matrix = if newton {
-                    let reaction = self.reaction(rho, &x[..n], &x[n..2 * n]);
+                    let reaction = self.reaction(&x[..n], &x[n..2 * n], a0 / dt);
                     jacobian = sys.values(&Blocks {
                         reaction: Some([
                             [&reaction[0][0], &reaction[0][1]],
@@ -1209,40 +1234,102 @@ impl FluidSolver {
         unreachable!("the loop returns at it == max_it")
     }
 
-    /// Convection matrix values int w_a (w . grad w_b) on the pattern for the
-    /// advecting field (ux, uy) given per node.
-    fn convection(&self, ux: &[f64], uy: &[f64]) -> Vec<f64> {
+    /// The momentum's velocity block for the advecting field (ux, uy),
+    /// given per node, on the pattern: rho int w_a (u . grad w_b), and with
+    /// momentum SUPG the streamline test functions tau (u . grad w_a)
+    /// applied to the strong operator rho (rate w_b + u . grad w_b) -
+    /// mu lap w_b, to the pressure gradient and to the loads. `rate` is
+    /// a0 / dt (0 when steady).
+    ///
+    /// The lumped penalty is left out of the strong residual: it has no
+    /// pointwise form, and where it acts the advecting velocity is the
+    /// solid's (micrometres per second), whose tau |u| / h is below 1e-3.
+    /// In cells a solid face cuts, the flowing water's SUPG term then
+    /// misses the penalty force; a grid fitted to the faces has none.
+    fn advection(&self, ux: &[f64], uy: &[f64], rate: f64) -> Advection {
         let s = &self.space;
-        let [out] = s.assemble_blocks(|ci| {
+        let mat = &self.config.material;
+        let (rho, mu) = (mat.density, mat.viscosity);
+        if !self.config.solver.momentum_supg {
+            let [node] = s.assemble_blocks(|ci| {
+                let (c, g, r) = (&s.cells[ci], &s.geometry[ci], s.reference(ci));
+                let mut k = [0.0; NN * NN];
+                for q in 0..r.n_points {
+                    let w = advecting_velocity(r, c, q, ux, uy);
+                    for b in 0..r.n_nodes {
+                        let adv =
+                            rho * g.jxw[q] * (w[0] * g.grad[q][b][0] + w[1] * g.grad[q][b][1]);
+                        for a in 0..r.n_nodes {
+                            k[a * NN + b] += r.shape[q][a] * adv;
+                        }
+                    }
+                }
+                [k]
+            });
+            return Advection {
+                node,
+                streamline: None,
+            };
+        }
+        let nu = mu / rho;
+        let [node, mass, grad_x, grad_y] = s.assemble_blocks(|ci| {
             let (c, g, r) = (&s.cells[ci], &s.geometry[ci], s.reference(ci));
-            let nn = r.n_nodes;
-            let mut k = [0.0; NN * NN];
+            let (nn, np) = (r.n_nodes, r.n_pressure);
+            let mut k = [[0.0; NN * NN]; 4];
             for q in 0..r.n_points {
-                let (mut wx, mut wy) = (0.0, 0.0);
-                for a in 0..nn {
-                    wx += r.shape[q][a] * ux[c[a]];
-                    wy += r.shape[q][a] * uy[c[a]];
-                }
+                let w = advecting_velocity(r, c, q, ux, uy);
+                let tau = g.streamline_time(w, rate, nu);
+                let jxw = g.jxw[q];
                 let mut adv = [0.0; NN];
+                let mut op = [0.0; NN];
                 for b in 0..nn {
-                    adv[b] = g.jxw[q] * (wx * g.grad[q][b][0] + wy * g.grad[q][b][1]);
+                    adv[b] = w[0] * g.grad[q][b][0] + w[1] * g.grad[q][b][1];
+                    op[b] = rho * (rate * r.shape[q][b] + adv[b]) - mu * g.lap[q][b];
+                }
+                let mut pressure_grad = [[0.0; 2]; NP];
+                for (v, pg) in pressure_grad.iter_mut().enumerate().take(np) {
+                    for a in 0..nn {
+                        for d in 0..2 {
+                            pg[d] += r.pnodal[v][a] * g.grad[q][a][d];
+                        }
+                    }
                 }
                 for a in 0..nn {
-                    let na = r.shape[q][a];
+                    let na = jxw * r.shape[q][a];
+                    let sa = jxw * tau * adv[a];
                     for b in 0..nn {
-                        k[a * NN + b] += na * adv[b];
+                        k[0][a * NN + b] += na * rho * adv[b] + sa * op[b];
+                        k[1][a * NN + b] += sa * r.shape[q][b];
+                    }
+                    for (v, pg) in pressure_grad.iter().enumerate().take(np) {
+                        k[2][a * NN + v] += sa * pg[0];
+                        k[3][a * NN + v] += sa * pg[1];
                     }
                 }
             }
-            [k]
+            k
         });
-        out
+        Advection {
+            node,
+            streamline: Some(Streamline {
+                mass,
+                grad: [grad_x, grad_y],
+            }),
+        }
     }
 
-    /// Newton's reaction blocks rho int w_a w_b d u_c / d x_d on the
-    /// pattern, `[c][d]`, for the iterate (ux, uy) given per node.
-    fn reaction(&self, rho: f64, ux: &[f64], uy: &[f64]) -> [[Vec<f64>; 2]; 2] {
+    /// Newton's reaction blocks rho int v_a w_b d u_c / d x_d on the
+    /// pattern, `[c][d]`, for the iterate (ux, uy) given per node, with
+    /// v_a the test function: w_a, plus tau (u . grad w_a) with momentum
+    /// SUPG. The test function's own dependence on u is left out of the
+    /// Jacobian (its effect is tau times the strong residual, small near a
+    /// solution); the residual stays the exact nonlinear one.
+    fn reaction(&self, ux: &[f64], uy: &[f64], rate: f64) -> [[Vec<f64>; 2]; 2] {
         let s = &self.space;
+        let mat = &self.config.material;
+        let rho = mat.density;
+        let nu = mat.viscosity / rho;
+        let supg = self.config.solver.momentum_supg;
         let [xx, xy, yx, yy] = s.assemble_blocks(|ci| {
             let (c, g, r) = (&s.cells[ci], &s.geometry[ci], s.reference(ci));
             let nn = r.n_nodes;
@@ -1256,12 +1343,19 @@ impl FluidSolver {
                         grad[1][d] += uy[c[a]] * g.grad[q][a][d];
                     }
                 }
+                let w = advecting_velocity(r, c, q, ux, uy);
+                let tau = if supg {
+                    g.streamline_time(w, rate, nu)
+                } else {
+                    0.0
+                };
                 for a in 0..nn {
-                    let na = rho * r.shape[q][a] * g.jxw[q];
+                    let streamline = tau * (w[0] * g.grad[q][a][0] + w[1] * g.grad[q][a][1]);
+                    let va = rho * (r.shape[q][a] + streamline) * g.jxw[q];
                     for b in 0..nn {
-                        let nab = na * r.shape[q][b];
+                        let vab = va * r.shape[q][b];
                         for (block, kb) in k.iter_mut().enumerate() {
-                            kb[a * NN + b] += nab * grad[block / 2][block % 2];
+                            kb[a * NN + b] += vab * grad[block / 2][block % 2];
                         }
                     }
                 }
@@ -1287,13 +1381,34 @@ impl FluidSolver {
         p.iter_mut().for_each(|v| *v -= mean);
     }
 
+    /// The cells mostly inside the solid (mean solid fraction of their
+    /// nodes above a half), where the energy's strong residual misses the
+    /// penalty's heat: discontinuity capturing leaves them alone. A water
+    /// cell beside a face on a grid line has its face nodes penalised
+    /// (fraction about a half) and the rest free, so it stays in.
+    fn solid_cells(&self, node_penalty: &PenaltyData, penalty: &PenaltyData) -> Vec<bool> {
+        let s = &self.space;
+        if !penalty.thermal || !self.config.solver.discontinuity_capturing {
+            return vec![false; s.cells.len()];
+        }
+        let fraction = self.solid_fraction_with(node_penalty);
+        s.cell_nodes
+            .iter()
+            .enumerate()
+            .map(|(ci, c)| {
+                let nn = s.reference(ci).n_nodes;
+                (0..nn).map(|a| fraction[c[a]]).sum::<f64>() > 0.5 * nn as f64
+            })
+            .collect()
+    }
+
     /// Per cell, the part of its heat storage the fluid keeps: None (all)
     /// unless `[overlap] heat_storage = false`, then 1 - chi_c with chi_c
     /// the cell's solid fraction: on Quad9 its centre node's (whose
     /// function lies in the cell), on Tri6 the mean of its nodes', zero at
-    /// nodes without penalty. The
-    /// fractions are the coupling's (`set_solid_fraction`, before the step)
-    /// or, standalone, this step's weight / point_integral. Scaling the cell's
+    /// nodes without penalty. The fractions are the coupling's
+    /// (`set_solid_fraction`, before the step) or, standalone, this step's
+    /// weight / point_integral. Scaling the cell's
     /// consistent mass keeps the storage positive semidefinite; a lumped
     /// removal (rho c w_i off the diagonal) leaves modes with negative net
     /// capacity where water stores more heat than the rock: measured to
@@ -1346,6 +1461,7 @@ impl FluidSolver {
         t_hist: &[f64],
         penalty: &PenaltyData,
         stored: Option<&[f64]>,
+        solid_cell: &[bool],
     ) -> Result<Vec<f64>, FluidError> {
         let s = &self.space;
         let n = s.n_dofs;
@@ -1358,97 +1474,116 @@ impl FluidSolver {
         let m = a0 / dt;
         let supg = self.config.solver.supg;
         let dissipation = self.config.solver.viscous_dissipation;
-        let locals: Vec<([f64; NN * NN], [f64; NN])> = s
-            .cells
-            .par_iter()
-            .zip(&s.geometry)
-            .enumerate()
-            .map(|(ci, (c, g))| {
-                let r = s.reference(ci);
-                let nn = r.n_nodes;
-                // rho c of the heat this cell stores (all of it unless the
-                // overlap's storage is left to the solid).
-                let rc_stored = rc * stored.map_or(1.0, |f| f[ci]);
-                let mut k = [0.0; NN * NN];
-                let mut f = [0.0; NN];
-                for q in 0..r.n_points {
-                    let (mut wx, mut wy, mut hq) = (0.0, 0.0, 0.0);
-                    let mut grad_u = [[0.0; 2]; 2];
-                    for a in 0..nn {
-                        let na = r.shape[q][a];
-                        let (ua, va) = (velocity[2 * c[a]], velocity[2 * c[a] + 1]);
-                        wx += na * ua;
-                        wy += na * va;
-                        hq += na * t_hist[c[a]];
-                        for d in 0..2 {
-                            grad_u[0][d] += ua * g.grad[q][a][d];
-                            grad_u[1][d] += va * g.grad[q][a][d];
+        // The matrix and load of the energy equation; with `predicted`
+        // (a first solution of this step) the conductivity gains the
+        // discontinuity-capturing k_dc from that solution's residual.
+        let assemble = |predicted: Option<&[f64]>| -> (Vec<f64>, Vec<f64>) {
+            let locals: Vec<([f64; NN * NN], [f64; NN])> = s
+                .cells
+                .par_iter()
+                .zip(&s.geometry)
+                .enumerate()
+                .map(|(ci, (c, g))| {
+                    let r = s.reference(ci);
+                    let nn = r.n_nodes;
+                    // rho c of the heat this cell stores (all of it unless the
+                    // overlap's storage is left to the solid).
+                    let rc_stored = rc * stored.map_or(1.0, |f| f[ci]);
+                    let mut k = [0.0; NN * NN];
+                    let mut f = [0.0; NN];
+                    for q in 0..r.n_points {
+                        let (mut wx, mut wy, mut hq) = (0.0, 0.0, 0.0);
+                        let mut grad_u = [[0.0; 2]; 2];
+                        for a in 0..nn {
+                            let na = r.shape[q][a];
+                            let (ua, va) = (velocity[2 * c[a]], velocity[2 * c[a] + 1]);
+                            wx += na * ua;
+                            wy += na * va;
+                            hq += na * t_hist[c[a]];
+                            for d in 0..2 {
+                                grad_u[0][d] += ua * g.grad[q][a][d];
+                                grad_u[1][d] += va * g.grad[q][a][d];
+                            }
                         }
-                    }
-                    // sigma : grad u = 2 mu eps(u) : eps(u).
-                    let source = if dissipation {
-                        let shear = grad_u[0][1] + grad_u[1][0];
-                        2.0 * mu
-                            * (grad_u[0][0] * grad_u[0][0]
-                                + grad_u[1][1] * grad_u[1][1]
-                                + 0.5 * shear * shear)
-                    } else {
-                        0.0
-                    };
-                    let speed = (wx * wx + wy * wy).sqrt();
-                    let tau = if supg && speed > 0.0 {
-                        // Second order: half the cell length along the flow.
-                        let h = 0.5 * g.length_along([wx / speed, wy / speed]);
-                        let diff = 4.0 * kappa / (h * h);
-                        1.0 / ((2.0 * m).powi(2) + (2.0 * speed / h).powi(2) + 9.0 * diff * diff)
-                            .sqrt()
-                    } else {
-                        0.0
-                    };
-                    let jxw = g.jxw[q];
-                    let mut op = [0.0; NN];
-                    for b in 0..nn {
-                        let gb = g.grad[q][b];
-                        // rho c (m N_b + w . grad N_b) - k lap N_b
-                        op[b] = rc_stored * m * r.shape[q][b] + rc * (wx * gb[0] + wy * gb[1])
-                            - k_cond * g.lap[q][b];
-                    }
-                    let load = rc_stored * hq + source;
-                    for a in 0..nn {
-                        let na = r.shape[q][a];
-                        let ga = g.grad[q][a];
-                        let sa = tau * (wx * ga[0] + wy * ga[1]);
-                        f[a] += jxw * (na + sa) * load;
+                        // sigma : grad u = 2 mu eps(u) : eps(u).
+                        let source = if dissipation {
+                            let shear = grad_u[0][1] + grad_u[1][0];
+                            2.0 * mu
+                                * (grad_u[0][0] * grad_u[0][0]
+                                    + grad_u[1][1] * grad_u[1][1]
+                                    + 0.5 * shear * shear)
+                        } else {
+                            0.0
+                        };
+                        let tau = if supg {
+                            g.streamline_time([wx, wy], m, kappa)
+                        } else {
+                            0.0
+                        };
+                        let jxw = g.jxw[q];
+                        let mut op = [0.0; NN];
                         for b in 0..nn {
                             let gb = g.grad[q][b];
-                            let galerkin = na
-                                * (rc_stored * m * r.shape[q][b] + rc * (wx * gb[0] + wy * gb[1]))
-                                + k_cond * (ga[0] * gb[0] + ga[1] * gb[1]);
-                            k[a * NN + b] += jxw * (galerkin + sa * op[b]);
+                            // rho c (m N_b + w . grad N_b) - k lap N_b
+                            op[b] = rc_stored * m * r.shape[q][b] + rc * (wx * gb[0] + wy * gb[1])
+                                - k_cond * g.lap[q][b];
+                        }
+                        let load = rc_stored * hq + source;
+                        let k_dc = match predicted {
+                            Some(t) if !solid_cell[ci] => {
+                                let mut residual = -load;
+                                let mut grad_t = [0.0; 2];
+                                for b in 0..nn {
+                                    let tb = t[c[b]];
+                                    residual += op[b] * tb;
+                                    grad_t[0] += g.grad[q][b][0] * tb;
+                                    grad_t[1] += g.grad[q][b][1] * tb;
+                                }
+                                discontinuity_conductivity(g, residual, grad_t)
+                            }
+                            _ => 0.0,
+                        };
+                        let k_total = k_cond + k_dc;
+                        for a in 0..nn {
+                            let na = r.shape[q][a];
+                            let ga = g.grad[q][a];
+                            let sa = tau * (wx * ga[0] + wy * ga[1]);
+                            f[a] += jxw * (na + sa) * load;
+                            for b in 0..nn {
+                                let gb = g.grad[q][b];
+                                let galerkin = na
+                                    * (rc_stored * m * r.shape[q][b]
+                                        + rc * (wx * gb[0] + wy * gb[1]))
+                                    + k_total * (ga[0] * gb[0] + ga[1] * gb[1]);
+                                k[a * NN + b] += jxw * (galerkin + sa * op[b]);
+                            }
                         }
                     }
+                    (k, f)
+                })
+                .collect();
+            let mut values = vec![0.0; s.pattern.nnz()];
+            let mut b = vec![0.0; n];
+            for (ci, ((pos, c), (k, f))) in s
+                .cell_positions
+                .iter()
+                .zip(&s.cells)
+                .zip(&locals)
+                .enumerate()
+            {
+                let nn = s.reference(ci).n_nodes;
+                for a in 0..nn {
+                    for bb in 0..nn {
+                        values[pos[a * NN + bb]] += k[a * NN + bb];
+                    }
+                    b[c[a]] += f[a];
                 }
-                (k, f)
-            })
-            .collect();
-        let mut values = vec![0.0; s.pattern.nnz()];
-        let mut b = vec![0.0; n];
-        for (ci, ((pos, c), (k, f))) in s
-            .cell_positions
-            .iter()
-            .zip(&s.cells)
-            .zip(&locals)
-            .enumerate()
-        {
-            let nn = s.reference(ci).n_nodes;
-            for a in 0..nn {
-                for bb in 0..nn {
-                    values[pos[a * NN + bb]] += k[a * NN + bb];
-                }
-                b[c[a]] += f[a];
             }
-        }
-        // Heat flux into the fluid on Line3 facets.
+            (values, b)
+        };
+        // Loads that do not depend on the assembly: the heat flux into the
+        // fluid on Line3 facets and the penalty's rho c w/eps T~.
+        let mut boundary_load = vec![0.0; n];
         let (gx, gw) = (
             [-(0.6f64).sqrt(), 0.0, (0.6f64).sqrt()],
             [5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0],
@@ -1469,7 +1604,7 @@ impl FluidSolver {
                 let ds = (t[0] * t[0] + t[1] * t[1]).sqrt();
                 let qv = self.exprs[e].eval(x, t_new);
                 for a in 0..3 {
-                    b[s.dof_of_node[nodes[a]]] += w * ds * qv * nv[a];
+                    boundary_load[s.dof_of_node[nodes[a]]] += w * ds * qv * nv[a];
                 }
             }
         }
@@ -1479,48 +1614,108 @@ impl FluidSolver {
             vec![0.0; n]
         };
         for i in 0..n {
-            b[i] += diag[i] * penalty.temperature[i];
+            boundary_load[i] += diag[i] * penalty.temperature[i];
         }
         let g = self.fixed_values(&self.temperature_fixed, t_new);
-        let blocks = Blocks {
-            node: &values,
-            diag: &diag,
-            div: [&[], &[]],
-            reaction: None,
+        let solve = |(values, mut b): (Vec<f64>, Vec<f64>)| -> Result<Vec<f64>, FluidError> {
+            b.iter_mut().zip(&boundary_load).for_each(|(x, l)| *x += l);
+            let blocks = Blocks {
+                node: &values,
+                diag: &diag,
+                div: [&[], &[]],
+                reaction: None,
+                streamline_grad: None,
+            };
+            let sys = &self.energy;
+            let values = sys.values(&blocks);
+            let rhs = sys.reduced_rhs(&blocks, &b, &g);
+            let lu = sys
+                .factor(&values, self.retired_energy_lu.take())
+                .map_err(|reason| FluidError::Solve {
+                    step,
+                    time: t_new,
+                    field: "energy",
+                    reason,
+                })?;
+            let mut sol = rhs.clone();
+            lu.solve_in_place(&mut sol);
+            // One step of iterative refinement: the penalty rows are 1/eps
+            // larger than the conduction rows, and refinement brings each row's
+            // residual down to its own scale.
+            let mut delta = sys.residual(&values, &rhs, &sol);
+            lu.solve_in_place(&mut delta);
+            sol.iter_mut().zip(&delta).for_each(|(x, d)| *x += d);
+            let rhs = sol;
+            self.retired_energy_lu.put(lu);
+            if rhs.iter().any(|v| !v.is_finite()) {
+                return Err(FluidError::Diverged {
+                    step,
+                    time: t_new,
+                    field: "temperature",
+                    reason: "is not finite after the linear solve".into(),
+                });
+            }
+            let mut t = vec![0.0; n];
+            sys.expand(&rhs, &g, &mut t);
+            Ok(t)
         };
-        let sys = &self.energy;
-        let values = sys.values(&blocks);
-        let rhs = sys.reduced_rhs(&blocks, &b, &g);
-        let lu = sys
-            .factor(&values, self.retired_energy_lu.take())
-            .map_err(|reason| FluidError::Solve {
-                step,
-                time: t_new,
-                field: "energy",
-                reason,
-            })?;
-        let mut sol = rhs.clone();
-        lu.solve_in_place(&mut sol);
-        // One step of iterative refinement: the penalty rows are 1/eps
-        // larger than the conduction rows, and refinement brings each row's
-        // residual down to its own scale.
-        let mut delta = sys.residual(&values, &rhs, &sol);
-        lu.solve_in_place(&mut delta);
-        sol.iter_mut().zip(&delta).for_each(|(x, d)| *x += d);
-        let rhs = sol;
-        self.retired_energy_lu.put(lu);
-        if rhs.iter().any(|v| !v.is_finite()) {
-            return Err(FluidError::Diverged {
-                step,
-                time: t_new,
-                field: "temperature",
-                reason: "is not finite after the linear solve".into(),
-            });
+        let predicted = solve(assemble(None))?;
+        if !self.config.solver.discontinuity_capturing {
+            return Ok(predicted);
         }
-        let mut t = vec![0.0; n];
-        sys.expand(&rhs, &g, &mut t);
-        Ok(t)
+        // One corrector with the conductivity the predictor's residual asks
+        // for: deterministic, twice the energy's cost, and no nonlinear
+        // iteration whose convergence would need judging.
+        solve(assemble(Some(&predicted)))
     }
+}
+
+/// Isotropic discontinuity-capturing conductivity (W/(m K)) at a point where
+/// a solution has strong residual `residual` (W/m^3) and gradient `grad_t`:
+/// k_dc = alpha h |R| / (2 |grad T|) (Codina 1993, with alpha = 0.7 his
+/// value for linear elements), h half the cell length along grad T (two
+/// node spacings per second-order cell). Zero where the residual is: a
+/// solution the space holds gets none, so the method stays consistent.
+fn discontinuity_conductivity(g: &CellGeometry, residual: f64, grad_t: [f64; 2]) -> f64 {
+    const ALPHA: f64 = 0.7;
+    let slope = (grad_t[0] * grad_t[0] + grad_t[1] * grad_t[1]).sqrt();
+    if slope == 0.0 || residual == 0.0 {
+        return 0.0;
+    }
+    let h = 0.5 * g.length_along([grad_t[0] / slope, grad_t[1] / slope]);
+    0.5 * ALPHA * h * residual.abs() / slope
+}
+
+/// The momentum's per-iteration blocks ([`FluidSolver::advection`]).
+struct Advection {
+    /// Convection (and SUPG's streamline terms) of the velocity block.
+    node: Vec<f64>,
+    streamline: Option<Streamline>,
+}
+
+/// Momentum SUPG's blocks besides the velocity block.
+struct Streamline {
+    /// int tau (u . grad w_a) w_b: tests the nodal loads.
+    mass: Vec<f64>,
+    /// int tau (u . grad w_a) d psi_q / d x_c at (a, q), per component.
+    grad: [Vec<f64>; 2],
+}
+
+/// The advecting velocity (ux, uy), given per dof, at quadrature point `q`
+/// of a cell with dofs `c`.
+fn advecting_velocity(
+    r: &Reference,
+    c: &[usize; NN],
+    q: usize,
+    ux: &[f64],
+    uy: &[f64],
+) -> [f64; 2] {
+    let mut w = [0.0; 2];
+    for a in 0..r.n_nodes {
+        w[0] += r.shape[q][a] * ux[c[a]];
+        w[1] += r.shape[q][a] * uy[c[a]];
+    }
+    w
 }
 
 /// Matrix on the node pattern times a vector (the pattern is symmetric, so

@@ -39,6 +39,23 @@ pub struct CellGeometry {
 }
 
 impl CellGeometry {
+    /// The SUPG intrinsic time of a second-order element for transport by
+    /// `velocity` with `diffusivity` (m^2/s) and time-derivative rate `rate`
+    /// (a0 / dt, 1/s; 0 when steady): tau = ((2 rate)^2 + (2|u|/h)^2 +
+    /// 9 (4 diffusivity / h^2)^2)^(-1/2) (Shakib, Hughes & Johan 1991), with
+    /// h half the cell length along the flow (a second-order element has
+    /// two node spacings per cell). Zero where the velocity is.
+    pub fn streamline_time(&self, velocity: [f64; 2], rate: f64, diffusivity: f64) -> f64 {
+        let speed = (velocity[0] * velocity[0] + velocity[1] * velocity[1]).sqrt();
+        if speed == 0.0 {
+            return 0.0;
+        }
+        let h = 0.5 * self.length_along([velocity[0] / speed, velocity[1] / speed]);
+        let diffusion = 4.0 * diffusivity / (h * h);
+        1.0 / ((2.0 * rate).powi(2) + (2.0 * speed / h).powi(2) + 9.0 * diffusion * diffusion)
+            .sqrt()
+    }
+
     /// Length of the cell along the unit direction `s` (2 / |J^-1 s|, the
     /// reference cell being 2 wide).
     pub fn length_along(&self, s: [f64; 2]) -> f64 {
@@ -99,6 +116,10 @@ pub struct Reference {
     pub shape: [[f64; NN]; NQ],
     /// First-order (pressure) values `[q][a]`.
     pub pshape: [[f64; NP]; NQ],
+    /// Pressure function v at velocity node a, `[v][a]`: the first-order
+    /// space is inside the second-order one on the same map, so a pressure
+    /// gradient is `sum_a pnodal[v][a] grad w_a`.
+    pub pnodal: [[f64; NN]; NP],
 }
 
 /// 1D quadratic Lagrange functions on [-1, 1] with nodes -1, 0, 1, selected
@@ -192,6 +213,17 @@ pub fn p1_reference(xi: [f64; 2]) -> [f64; NP] {
     [l[0], l[1], l[2], 0.0]
 }
 
+/// The pressure functions at the second-order element's reference nodes.
+fn pressure_at_nodes(kind: CellKind, pressure: fn([f64; 2]) -> [f64; NP]) -> [[f64; NN]; NP] {
+    let mut out = [[0.0; NN]; NP];
+    for (a, node) in kind.reference_nodes().iter().enumerate() {
+        for (v, value) in pressure([node[0], node[1]]).into_iter().enumerate() {
+            out[v][a] = value;
+        }
+    }
+    out
+}
+
 /// The symmetric 7-point rule of degree 5 on the reference triangle
 /// (Radon): exact for the P2 mass matrix (degree 4) and the P2 x P2 x
 /// grad-P2 convection term (degree 5) on straight-sided triangles.
@@ -227,6 +259,7 @@ impl Reference {
             weights: [0.0; NQ],
             shape: [[0.0; NN]; NQ],
             pshape: [[0.0; NP]; NQ],
+            pnodal: pressure_at_nodes(CellKind::Quad9, q1_reference),
         };
         for j in 0..NQ1 {
             for i in 0..NQ1 {
@@ -252,6 +285,7 @@ impl Reference {
             weights: [0.0; NQ],
             shape: [[0.0; NN]; NQ],
             pshape: [[0.0; NP]; NQ],
+            pnodal: pressure_at_nodes(CellKind::Tri6, p1_reference),
         };
         for q in 0..7 {
             r.points[q] = x[q];
@@ -886,6 +920,27 @@ mod tests {
         let (c, xi) = s.locate([1.1, 0.3]).unwrap();
         let v = s.interpolate(c, xi, &f, 1)[0];
         assert!((v - (1.21 + 3.0 * 1.1 * 0.3)).abs() < 1e-12);
+    }
+
+    /// The pressure functions written in the second-order basis
+    /// (`pnodal`) are the pressure functions: the same values at every
+    /// quadrature point, so their gradients are too.
+    #[test]
+    fn pressure_functions_are_in_the_velocity_space() {
+        for r in [Reference::quad(), Reference::triangle()] {
+            for q in 0..r.n_points {
+                for v in 0..r.n_pressure {
+                    let in_velocity_basis: f64 =
+                        (0..r.n_nodes).map(|a| r.pnodal[v][a] * r.shape[q][a]).sum();
+                    assert!(
+                        (in_velocity_basis - r.pshape[q][v]).abs() < 1e-14,
+                        "{:?} point {q} function {v}: {in_velocity_basis} vs {}",
+                        r.kind,
+                        r.pshape[q][v]
+                    );
+                }
+            }
+        }
     }
 
     #[test]

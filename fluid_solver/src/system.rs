@@ -27,6 +27,12 @@ pub enum Source {
     /// Divergence entry -int psi_q d w_j / d x_c, stored at the pattern
     /// position of (pressure node, velocity node).
     Div { comp: u8, pos: u32 },
+    /// Pressure-gradient entry of momentum row (component `comp`, node a)
+    /// and pressure column q: the divergence's transpose (read at
+    /// `div_pos`, the position of (q, a)) plus, with momentum SUPG, the
+    /// streamline test function's int tau (u . grad w_a) d psi_q / d x_c
+    /// (read at `pos`, the position of (a, q)).
+    Grad { comp: u8, div_pos: u32, pos: u32 },
 }
 
 /// The arrays a `Source` reads.
@@ -38,6 +44,10 @@ pub struct Blocks<'a> {
     /// `[c][d]`, on the node pattern; `None` gives Picard's matrix (the
     /// Newton sources then read zero).
     pub reaction: Option<[[&'a [f64]; 2]; 2]>,
+    /// Momentum SUPG's pressure-gradient blocks int tau (u . grad w_a)
+    /// d psi_q / d x_c at the position of (a, q), per component; `None`
+    /// without momentum SUPG.
+    pub streamline_grad: Option<[&'a [f64]; 2]>,
 }
 
 impl Source {
@@ -63,6 +73,10 @@ impl Source {
                     .map_or(0.0, |blocks| blocks[r][1 - r][pos as usize])
             }
             Source::Div { comp, pos } => b.div[comp as usize][pos as usize],
+            Source::Grad { comp, div_pos, pos } => {
+                let c = comp as usize;
+                b.div[c][div_pos as usize] + b.streamline_grad.map_or(0.0, |g| g[c][pos as usize])
+            }
         }
     }
 }
@@ -352,9 +366,10 @@ impl Columns for MomentumColumns<'_> {
                     let i = pat.row_idx[k];
                     out.push((
                         c as usize * n + i,
-                        Source::Div {
+                        Source::Grad {
                             comp: c,
-                            pos: space.transpose[k] as u32,
+                            div_pos: space.transpose[k] as u32,
+                            pos: k as u32,
                         },
                     ));
                 }

@@ -181,6 +181,15 @@ fn two_block_conduction_reproduces_the_paper_lines() {
 /// Uniform flow U through a channel (walls moving with the flow), T = 0 at
 /// the inlet and 1 at the outlet: T = (e^{Pe x / L} - 1) / (e^{Pe} - 1).
 fn advection_diffusion(nx: usize, peclet: f64, supg: bool) -> (FluidSolver, f64) {
+    advection_diffusion_with(nx, peclet, supg, false)
+}
+
+fn advection_diffusion_with(
+    nx: usize,
+    peclet: f64,
+    supg: bool,
+    capturing: bool,
+) -> (FluidSolver, f64) {
     let (rho, c, u, l) = (1.0, 1.0, 1.0, 1.0);
     let k = rho * c * u * l / peclet;
     let cfg = format!(
@@ -192,6 +201,7 @@ fn advection_diffusion(nx: usize, peclet: f64, supg: bool) -> (FluidSolver, f64)
         conductivity = {k}
         [solver]
         supg = {supg}
+        discontinuity_capturing = {capturing}
         viscous_dissipation = false
         [time]
         scheme = "steady"
@@ -325,6 +335,110 @@ fn overlap_heat_storage_sets_the_penalised_fluids_lag() {
         assert!(
             left_any_step < 1e-9,
             "{shape:?}: lag {left_any_step} K without storage in some step"
+        );
+    }
+}
+
+/// Still water against a wall suddenly held 1 K above it, on cells 30 times
+/// the step's diffusion length sqrt(kappa dt): the exact profile is
+/// erfc(y / 2 sqrt(kappa t)) and never negative. Returns the lowest nodal
+/// temperature after the first step and after 10 steps, and the heat taken
+/// in by t = 1 s against the exact 2 sqrt(kappa t / pi) per unit wall.
+fn wall_layer(shape: Shape, capturing: bool) -> (f64, f64, f64) {
+    let kappa = 1e-4;
+    let cfg = format!(
+        r#"
+        [material]
+        density = 1.0
+        viscosity = 1.0
+        specific_heat = 1.0
+        conductivity = {kappa}
+        [solver]
+        discontinuity_capturing = {capturing}
+        [time]
+        scheme = "bdf2"
+        [initial]
+        temperature = 0
+        [boundary.bottom]
+        no_slip = true
+        temperature = 1
+        "#
+    );
+    let mut f = solver_on(&cfg, [0.0, 0.0], [0.2, 1.0], 2, 10, shape);
+    let lowest = |f: &FluidSolver| {
+        f.temperature()
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min)
+    };
+    f.advance(0.1, &PenaltyData::none(f.n_nodes())).unwrap();
+    let first = lowest(&f);
+    for _ in 0..9 {
+        f.advance(0.1, &PenaltyData::none(f.n_nodes())).unwrap();
+    }
+    let t = f.time();
+    let exact = 2.0 * (kappa * t / std::f64::consts::PI).sqrt();
+    // Heat per unit wall: the integral of T over the domain / its width.
+    let content: f64 = f
+        .temperature()
+        .iter()
+        .zip(&f.space().node_integral)
+        .map(|(t, w)| t * w)
+        .sum::<f64>()
+        / 0.2;
+    (first, lowest(&f), content / exact)
+}
+
+/// Discontinuity capturing adds k_dc = 0.7 h |R| / (2 |grad T|); a
+/// second-order solution's strong residual R is O(h) where it is smooth,
+/// so k_dc is O(h^2) there and the L2 rate on the resolved Pe = 20 profile
+/// falls from 3 to 2 (the price of the method, measured: 3.3e-3 -> 8.3e-4
+/// from 16 to 32 cells). On the unresolved Pe = 1e4 outlet layer it keeps
+/// the solution within [0, 1] to 1e-3, where SUPG alone overshoots by a few
+/// percent, and 0 upstream as the exact solution is.
+#[test]
+fn discontinuity_capturing_is_second_order_where_resolved_and_bounded_at_layers() {
+    let errs: Vec<f64> = [8, 16, 32]
+        .iter()
+        .map(|&n| advection_diffusion_with(n, 20.0, true, true).1)
+        .collect();
+    let r = rate(errs[1], errs[2]);
+    eprintln!("advection-diffusion Pe = 20, SUPG + capturing: L2 errors {errs:?}, rate {r:.2}");
+    assert!(r > 1.8, "rate {r}");
+    let (f, _) = advection_diffusion_with(10, 1e4, true, true);
+    let t = f.temperature();
+    let lo = t.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = t.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let mid = f.sample([0.5, 0.1]).unwrap().temperature;
+    eprintln!("Pe = 1e4, SUPG + capturing: range [{lo:.2e}, {hi:.6}], T(0.5) = {mid:.2e}");
+    assert!(lo > -1e-3 && hi < 1.0 + 1e-3, "range {lo} {hi}");
+    assert!(mid.abs() < 1e-3, "upstream value {mid}");
+}
+
+/// The wall layer of benchmark 4's 473 K walls in miniature: without
+/// capturing, the second-order solution undershoots the water's initial
+/// temperature by 14 % (quads) and 31 % (triangles) of the wall's jump in
+/// the first step (at 150 K, the 276 K water the fitted asperities grid
+/// showed at its inlet corner); with it the lowest node stays within 2 % of
+/// the jump after 10 steps (quads: none below). The price is the heat
+/// taken in, measured at 2.9 / 2.5x the exact value on these cells against
+/// Galerkin's 1.35 / 1.32x (not asserted: it falls with h only as the
+/// layer is resolved).
+#[test]
+fn discontinuity_capturing_removes_the_unresolved_wall_layers_undershoot() {
+    for shape in [Shape::Quad, Shape::Triangle] {
+        let (g1, g10, g_heat) = wall_layer(shape, false);
+        let (c1, c10, c_heat) = wall_layer(shape, true);
+        eprintln!(
+            "wall layer {shape:?}: lowest T after 1 / 10 steps {g1:.4} / {g10:.4} without capturing, {c1:.4} / {c10:.4} with; heat in / exact {g_heat:.3} / {c_heat:.3}"
+        );
+        assert!(
+            g1 < -0.1,
+            "{shape:?}: Galerkin was expected to undershoot: {g1}"
+        );
+        assert!(
+            c10 > -0.02,
+            "{shape:?}: lowest temperature {c10} with capturing"
         );
     }
 }

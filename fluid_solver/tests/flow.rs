@@ -10,19 +10,32 @@ use tfsi_mesh::generate::Shape;
 /// solution is the exact one, so the error is round-off.
 #[test]
 fn poiseuille_parabola_and_pressure_drop() {
-    poiseuille(Shape::Quad);
+    poiseuille(Shape::Quad, false);
 }
 
 /// The same on triangles: P2/P1 holds the parabola and the linear pressure.
 #[test]
 fn poiseuille_on_triangles_is_exact() {
-    poiseuille(Shape::Triangle);
+    poiseuille(Shape::Triangle, false);
 }
 
-fn poiseuille(shape: Shape) {
+/// Momentum SUPG is residual-based: the exact solution's strong residual
+/// rho u.grad u - mu lap u + grad p is zero, so the stabilised solution is
+/// still the exact one. Fails if the streamline terms miss the pressure
+/// gradient or the viscous Laplacian (the parabola's is not zero), at a
+/// cell Reynolds number (0.3 x 0.125 / 0.01 = 3.75) where tau |u| / h is 0.3.
+#[test]
+fn momentum_supg_keeps_poiseuille_exact_on_quads_and_triangles() {
+    poiseuille(Shape::Quad, true);
+    poiseuille(Shape::Triangle, true);
+}
+
+fn poiseuille(shape: Shape, momentum_supg: bool) {
     let (l, h, u_max, mu) = (2.0, 0.5, 0.3, 0.01);
     let cfg = format!(
         r#"
+        [solver]
+        momentum_supg = {momentum_supg}
         [material]
         density = 1.0
         viscosity = {mu}
@@ -54,18 +67,20 @@ fn poiseuille(shape: Shape) {
     );
     assert!(s_out.pressure.abs() < 1e-9);
     eprintln!(
-        "poiseuille {shape:?}: {} Picard iterations, velocity error {err:.2e}, pressure error {p_err:.2e}",
+        "poiseuille {shape:?} momentum SUPG {momentum_supg}: {} Picard iterations, velocity error {err:.2e}, pressure error {p_err:.2e}",
         r.picard_iterations
     );
 }
 
-fn kovasznay(n: usize, shape: Shape) -> (f64, f64, usize) {
+fn kovasznay(n: usize, shape: Shape, momentum_supg: bool) -> (f64, f64, usize) {
     let re = 40.0f64;
     let lambda = re / 2.0 - (re * re / 4.0 + 4.0 * std::f64::consts::PI.powi(2)).sqrt();
     let u = format!("1 - exp({lambda} * x) * cos(2 * PI * y)");
     let v = format!("{lambda} / (2 * PI) * exp({lambda} * x) * sin(2 * PI * y)");
     let cfg = format!(
         r#"
+        [solver]
+        momentum_supg = {momentum_supg}
         [material]
         density = 1.0
         viscosity = {nu}
@@ -102,20 +117,31 @@ fn kovasznay(n: usize, shape: Shape) -> (f64, f64, usize) {
 /// errors fall like h^3 (velocity, L2) and h^2 (pressure, L2).
 #[test]
 fn kovasznay_flow_converges_at_taylor_hood_rates() {
-    kovasznay_rates(Shape::Quad);
+    kovasznay_rates(Shape::Quad, false);
 }
 
 /// P2/P1 on triangles (each square cut in two) has the same rates.
 #[test]
 fn kovasznay_flow_on_triangles_converges_at_taylor_hood_rates() {
-    kovasznay_rates(Shape::Triangle);
+    kovasznay_rates(Shape::Triangle, false);
 }
 
-fn kovasznay_rates(shape: Shape) {
-    let runs: Vec<_> = [2, 4, 8].iter().map(|&n| kovasznay(n, shape)).collect();
+/// With momentum SUPG the Taylor-Hood rates stay (the method is
+/// consistent, and tau is O(h^2 / nu) where the cells resolve the flow).
+#[test]
+fn kovasznay_flow_with_momentum_supg_keeps_the_taylor_hood_rates() {
+    kovasznay_rates(Shape::Quad, true);
+    kovasznay_rates(Shape::Triangle, true);
+}
+
+fn kovasznay_rates(shape: Shape, momentum_supg: bool) -> Vec<(f64, f64, usize)> {
+    let runs: Vec<_> = [2, 4, 8]
+        .iter()
+        .map(|&n| kovasznay(n, shape, momentum_supg))
+        .collect();
     for (k, r) in runs.iter().enumerate() {
         eprintln!(
-            "kovasznay {shape:?} h = 0.5/{}: |u - u_h| = {:.3e}, |p - p_h| = {:.3e}, {} Picard iterations",
+            "kovasznay {shape:?} momentum SUPG {momentum_supg} h = 0.5/{}: |u - u_h| = {:.3e}, |p - p_h| = {:.3e}, {} Picard iterations",
             [2, 4, 8][k],
             r.0,
             r.1,
@@ -126,6 +152,7 @@ fn kovasznay_rates(shape: Shape) {
     eprintln!("kovasznay {shape:?} rates: velocity {ru:.2}, pressure {rp:.2}");
     assert!(ru > 2.8, "velocity L2 rate {ru}");
     assert!(rp > 1.8, "pressure L2 rate {rp}");
+    runs
 }
 
 /// Ghia, Ghia & Shin (1982), Re = 100, Table I: u on the vertical centreline.
@@ -170,6 +197,48 @@ const GHIA_V: [(f64, f64); 17] = [
     (0.0000, 0.00000),
 ];
 
+/// Ghia, Ghia & Shin (1982), Re = 1000, Table I: u on the vertical centreline.
+const GHIA_U_RE1000: [(f64, f64); 17] = [
+    (1.0000, 1.00000),
+    (0.9766, 0.65928),
+    (0.9688, 0.57492),
+    (0.9609, 0.51117),
+    (0.9531, 0.46604),
+    (0.8516, 0.33304),
+    (0.7344, 0.18719),
+    (0.6172, 0.05702),
+    (0.5000, -0.06080),
+    (0.4531, -0.10648),
+    (0.2813, -0.27805),
+    (0.1719, -0.38289),
+    (0.1016, -0.29730),
+    (0.0703, -0.22220),
+    (0.0625, -0.20196),
+    (0.0547, -0.18109),
+    (0.0000, 0.00000),
+];
+
+/// Ghia, Ghia & Shin (1982), Re = 1000, Table II: v on the horizontal centreline.
+const GHIA_V_RE1000: [(f64, f64); 17] = [
+    (1.0000, 0.00000),
+    (0.9688, -0.21388),
+    (0.9609, -0.27669),
+    (0.9531, -0.33714),
+    (0.9453, -0.39188),
+    (0.9063, -0.51550),
+    (0.8594, -0.42665),
+    (0.8047, -0.31966),
+    (0.5000, 0.02526),
+    (0.2344, 0.32235),
+    (0.2266, 0.33075),
+    (0.1563, 0.37095),
+    (0.0938, 0.32627),
+    (0.0781, 0.30353),
+    (0.0703, 0.29012),
+    (0.0625, 0.27485),
+    (0.0000, 0.00000),
+];
+
 fn cavity(n: usize, shape: Shape) -> (f64, f64) {
     let (du, dv, _, _) = cavity_with(n, shape, "picard", 0.5);
     (du, dv)
@@ -185,9 +254,30 @@ fn cavity_solver(
     viscosity: f64,
     max_iterations: usize,
 ) -> FluidSolver {
+    cavity_solver_with(
+        n,
+        shape,
+        linearisation,
+        refactor_ratio,
+        viscosity,
+        max_iterations,
+        false,
+    )
+}
+
+fn cavity_solver_with(
+    n: usize,
+    shape: Shape,
+    linearisation: &str,
+    refactor_ratio: f64,
+    viscosity: f64,
+    max_iterations: usize,
+    momentum_supg: bool,
+) -> FluidSolver {
     let cfg = format!(
         r#"
         [solver]
+        momentum_supg = {momentum_supg}
         linearisation = "{linearisation}"
         refactor_ratio = {refactor_ratio}
         max_nonlinear_iterations = {max_iterations}
@@ -205,6 +295,23 @@ fn cavity_solver(
     solver_on(&cfg, [0.0, 0.0], [1.0, 1.0], n, n, shape)
 }
 
+/// Largest deviations (u, v) of the cavity's centreline velocities from
+/// Ghia's tables: u along x = 0.5 (table rows (y, u)), v along y = 0.5
+/// (rows (x, v)).
+fn ghia_deviation(f: &FluidSolver, u_table: &[(f64, f64)], v_table: &[(f64, f64)]) -> (f64, f64) {
+    let mut du: f64 = 0.0;
+    let mut dv: f64 = 0.0;
+    // The lid's end nodes belong to the side walls (no-slip wins there), so
+    // the table's y = 1 point is compared just inside the lid.
+    for &(y, u) in &u_table[1..] {
+        du = du.max((f.sample([0.5, y]).unwrap().velocity[0] - u).abs());
+    }
+    for &(x, v) in v_table {
+        dv = dv.max((f.sample([x, 0.5]).unwrap().velocity[1] - v).abs());
+    }
+    (du, dv)
+}
+
 /// The Re = 100 cavity with the given linearisation and refactorisation
 /// ratio: deviations from Ghia (u, v), the nonlinear iterations, and the
 /// solver (for its fields).
@@ -216,16 +323,7 @@ fn cavity_with(
 ) -> (f64, f64, usize, FluidSolver) {
     let mut f = cavity_solver(n, shape, linearisation, refactor_ratio, 0.01, 50);
     let r = f.advance(1.0, &PenaltyData::none(f.n_nodes())).unwrap();
-    let mut du: f64 = 0.0;
-    let mut dv: f64 = 0.0;
-    // The lid's end nodes belong to the side walls (no-slip wins there), so
-    // the table's y = 1 point is compared just inside the lid.
-    for &(y, u) in &GHIA_U[1..] {
-        du = du.max((f.sample([0.5, y]).unwrap().velocity[0] - u).abs());
-    }
-    for &(x, v) in &GHIA_V {
-        dv = dv.max((f.sample([x, 0.5]).unwrap().velocity[1] - v).abs());
-    }
+    let (du, dv) = ghia_deviation(&f, &GHIA_U, &GHIA_V);
     eprintln!("cavity Re=100 {n}x{n} {shape:?} {linearisation}, refactor ratio {refactor_ratio}: max |u - Ghia| = {du:.4}, max |v - Ghia| = {dv:.4}, {} nonlinear iterations, {} factorisations", r.picard_iterations, r.factorisations);
     (du, dv, r.picard_iterations, f)
 }
@@ -304,5 +402,82 @@ fn newton_backtracks_to_the_re1000_cavity_solution_from_rest() {
     assert!(
         diff < 1e-6,
         "Picard and Newton differ by {diff} (lid speed 1)"
+    );
+}
+
+/// A uniformly accelerating flow, u = (g t, 0) under the body force rho g
+/// in a channel periodic in x whose walls move with it: BDF2 is exact for
+/// a velocity linear in time and the space holds a constant, so the
+/// discrete solution is the exact one. With momentum SUPG (a cell Reynolds
+/// number up to 1 x 0.125 / 1e-3 = 125 at t = 0.5 s) it stays exact only if the
+/// streamline functions test the time derivative's history and the body
+/// force as well as the unknown's rate.
+#[test]
+fn momentum_supg_keeps_a_uniformly_accelerating_flow_exact() {
+    for shape in [Shape::Quad, Shape::Triangle] {
+        let g = 2.0;
+        let cfg = format!(
+            r#"
+            periodic = ["left", "right"]
+            gravity = [{g}, 0]
+            [solver]
+            momentum_supg = true
+            [material]
+            density = 1000.0
+            viscosity = 1.0
+            specific_heat = 1.0
+            conductivity = 1.0
+            [time]
+            scheme = "bdf2"
+            [boundary.bottom]
+            velocity = ["{g} * t", 0]
+            [boundary.top]
+            velocity = ["{g} * t", 0]
+            "#
+        );
+        let mut f = solver_on(&cfg, [0.0, 0.0], [1.0, 0.5], 8, 4, shape);
+        let dt = 0.1;
+        for _ in 0..5 {
+            f.advance(dt, &PenaltyData::none(f.n_nodes())).unwrap();
+        }
+        let t = f.time();
+        let exact: Vec<f64> = (0..f.velocity().len() / 2)
+            .flat_map(|_| [g * t, 0.0])
+            .collect();
+        let err = max_abs_diff(f.velocity(), &exact);
+        eprintln!(
+            "accelerating flow {shape:?} with momentum SUPG at t = {t}: max |u - g t| = {err:.2e}"
+        );
+        assert!(err < 1e-9 * g * t, "{shape:?}: max velocity error {err:e}");
+    }
+}
+
+/// The steady Re = 1000 cavity on 32 x 32 Q2 cells (cell Reynolds
+/// number up to 16 per node spacing at the lid) with momentum SUPG:
+/// centreline velocities within 0.015 of Ghia et al.'s Re = 1000 tables
+/// (whose own u minimum, -0.38289, is 0.006 from Botella & Peyret's
+/// spectral -0.38857), and Picard's iteration from rest converges in fewer
+/// iterations than without the stabilisation.
+#[test]
+fn momentum_supg_cavity_re1000_matches_ghia_in_fewer_picard_iterations() {
+    let run = |supg: bool| {
+        let mut f = cavity_solver_with(32, Shape::Quad, "picard", 0.5, 0.001, 200, supg);
+        let r = f.advance(1.0, &PenaltyData::none(f.n_nodes())).unwrap();
+        let (du, dv) = ghia_deviation(&f, &GHIA_U_RE1000, &GHIA_V_RE1000);
+        eprintln!(
+            "cavity Re=1000 32x32 momentum SUPG {supg}: max |u - Ghia| = {du:.4}, max |v - Ghia| = {dv:.4}, {} Picard iterations",
+            r.picard_iterations
+        );
+        (du, dv, r.picard_iterations)
+    };
+    let (du, dv, its_supg) = run(true);
+    let (_, _, its_galerkin) = run(false);
+    assert!(
+        du < 0.015 && dv < 0.015,
+        "deviation from Ghia: u {du}, v {dv}"
+    );
+    assert!(
+        its_supg < its_galerkin,
+        "Picard took {its_supg} iterations with momentum SUPG, {its_galerkin} without"
     );
 }
