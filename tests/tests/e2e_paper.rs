@@ -181,19 +181,24 @@ fn asperities_min_solid_fraction_keeps_the_rocks_within_their_data_bounds() {
     );
 }
 
-/// Benchmark 4's rocks in still water on a fluid grid fitted to their
-/// faces (cases/asperities/tfsi_fitted_still.toml on its 4 mm grid, to
-/// 0.5 s): with no fluid cell cut by a face and the overlap's heat stored
-/// by the rock alone, the cold skin of the cut grids is gone. The rock
-/// stays between the water's 323 K and the base's 473 K (the maximum
-/// principle; the cut grids put it at 280-290 K), and the bottom rocks'
-/// tops sit near the hand estimate's contact temperature of rock and
-/// still water, 349.16 K (on the cut grids 305-325 K: more than the
-/// whole drop from 373 K below it; here within a quarter of it).
-#[test]
-fn asperities_in_still_water_on_the_fitted_grid_have_no_cold_skin() {
+/// The rocks of a fitted-grid case of benchmark 4 (`file` in
+/// cases/asperities, on its 4 mm fluid grid) run to `FITTED_END`.
+struct FittedRocks {
+    /// Lowest and highest rock temperature [K].
+    range: (f64, f64),
+    /// Mean temperature of the bottom rocks' tops (y = 0.25 m) [K].
+    tops_mean: f64,
+    /// Heat leaving the rocks in the last step [W/m] (steps.csv).
+    heat_out: f64,
+}
+
+/// 6 steps of 0.1 s: past step 5, where the flowing case stopped without
+/// momentum SUPG on this grid.
+const FITTED_END: &str = "end_time = 0.6";
+
+fn fitted_rocks(file: &str, name: &str) -> FittedRocks {
     let dir = workspace().join("cases/asperities");
-    let text = std::fs::read_to_string(dir.join("tfsi_fitted_still.toml")).unwrap();
+    let text = std::fs::read_to_string(dir.join(file)).unwrap();
     let case = text
         .replace(
             "file = \"asperities_fine.msh\"",
@@ -203,30 +208,99 @@ fn asperities_in_still_water_on_the_fitted_grid_have_no_cold_skin() {
             "file = \"channel_fitted_2mm.msh\"",
             &mesh_file(&dir, "channel_fitted_4mm.msh"),
         )
-        .replace("end_time = 4.0", "end_time = 0.5");
-    assert_eq!(case.matches(".msh\"").count(), 2);
-    assert!(case.contains("end_time = 0.5"));
-    let (out, run) = up("asperities-fitted-still", &case);
-    assert!(out.status.success(), "{}", stderr(&out));
+        .replace("end_time = 4.0", FITTED_END);
+    assert_eq!(case.matches(".msh\"").count(), 2, "{file}");
+    assert!(
+        case.contains(FITTED_END) && case.contains("dt = 0.1\n"),
+        "{file}"
+    );
+    let (out, run) = up(name, &case);
+    assert!(out.status.success(), "{file}: {}", stderr(&out));
     let (points, temperature, _) = last_fields(&run, "solid", "temperature");
-    let (t_min, t_max) = temperature
+    let range = temperature
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &t| {
             (lo.min(t), hi.max(t))
         });
-    assert!(
-        t_min >= 323.0 && t_max <= 473.0 + 1e-9,
-        "rock temperature {t_min} .. {t_max} K, outside the data's 323 .. 473 K"
-    );
     let tops: Vec<f64> = (0..points.len())
         .filter(|&i| (points[i][1] - 0.25).abs() < 1e-9)
         .map(|i| temperature[i])
         .collect();
     assert!(tops.len() > 10);
-    let tops_mean = tops.iter().sum::<f64>() / tops.len() as f64;
+    let csv = std::fs::read_to_string(run.join("steps.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let column = header.iter().position(|&h| h == "heat_rate").unwrap();
+    let last: Vec<&str> = csv.lines().last().unwrap().split(',').collect();
+    // heat_rate is the heat into the solid.
+    let heat_out = -last[column].parse::<f64>().unwrap();
+    FittedRocks {
+        range,
+        tops_mean: tops.iter().sum::<f64>() / tops.len() as f64,
+        heat_out,
+    }
+}
+
+/// The still-water run, shared by the tests that need it.
+fn still_fitted_rocks() -> &'static FittedRocks {
+    static STILL: std::sync::OnceLock<FittedRocks> = std::sync::OnceLock::new();
+    STILL.get_or_init(|| fitted_rocks("tfsi_fitted_still.toml", "asperities-fitted-still"))
+}
+
+/// Benchmark 4's rocks in still water on a fluid grid fitted to their
+/// faces (cases/asperities/tfsi_fitted_still.toml on its 4 mm grid, to
+/// 0.6 s): with no fluid cell cut by a face and the overlap's heat stored
+/// by the rock alone, the cold skin of the cut grids is gone. The rock
+/// stays between the water's 323 K and the base's 473 K (the maximum
+/// principle; the cut grids put it at 280-290 K), and the bottom rocks'
+/// tops sit near the hand estimate's contact temperature of rock and
+/// still water, 349.16 K (on the cut grids 305-325 K: more than the
+/// whole drop from 373 K below it; here within a quarter of it).
+#[test]
+fn asperities_in_still_water_on_the_fitted_grid_have_no_cold_skin() {
+    let still = still_fitted_rocks();
+    let (t_min, t_max) = still.range;
+    assert!(
+        t_min >= 323.0 && t_max <= 473.0 + 1e-9,
+        "rock temperature {t_min} .. {t_max} K, outside the data's 323 .. 473 K"
+    );
     let contact = 349.16;
     assert!(
-        (tops_mean - contact).abs() < 0.25 * (373.0 - contact),
-        "bottom tops at {tops_mean} K, contact temperature {contact} K"
+        (still.tops_mean - contact).abs() < 0.25 * (373.0 - contact),
+        "bottom tops at {} K, contact temperature {contact} K",
+        still.tops_mean
+    );
+}
+
+/// The same rocks in benchmark 4's flow (cases/asperities/tfsi_fitted.toml,
+/// with momentum SUPG; without it this grid's run stopped in step 5): the
+/// water moving past the faces carries the heat away faster than still
+/// water conducts it, so the rocks lose more heat and their tops are
+/// colder than in still water, and still warmer than the 323 K inflow.
+/// Measured (session 13): heat out 3.50e4 against 2.03e4 W/m, tops 339.0
+/// against 344.7 K, rock 318.8 .. 473 K at 0.6 s.
+#[test]
+fn asperities_in_flowing_water_on_the_fitted_grid_lose_more_heat_than_in_still_water() {
+    let flowing = fitted_rocks("tfsi_fitted.toml", "asperities-fitted-flowing");
+    let still = still_fitted_rocks();
+    eprintln!(
+        "fitted 4 mm at 0.6 s: heat out {:.3e} (still {:.3e}) W/m, tops {:.2} (still {:.2}) K, rock {:.2} .. {:.2} K",
+        flowing.heat_out, still.heat_out, flowing.tops_mean, still.tops_mean, flowing.range.0, flowing.range.1
+    );
+    assert!(
+        flowing.heat_out > still.heat_out,
+        "heat out {} W/m flowing, {} still",
+        flowing.heat_out,
+        still.heat_out
+    );
+    assert!(
+        flowing.tops_mean < still.tops_mean && flowing.tops_mean > 323.0,
+        "bottom tops {} K flowing, {} still",
+        flowing.tops_mean,
+        still.tops_mean
+    );
+    assert!(
+        flowing.range.1 <= 473.0 + 1e-9,
+        "rock up to {} K",
+        flowing.range.1
     );
 }
