@@ -1005,16 +1005,26 @@ impl FluidSolver {
         let mut force_refactor = false;
         let mut previous_residual = f64::INFINITY;
         let mut x_prev = x.clone();
-        // Backtracking: a correction computed with factors of the iterate it
-        // starts from (`fresh_step`) that does not reduce the residual is
-        // halved, down to MIN_STEP_LENGTH, before it is taken. Newton from
-        // the previous step's state diverged without it on the fitted
-        // asperities grid (1 mm cells at the rock corners) at dt = 0.025 and
-        // 0.1 s; a full step is still taken whenever it reduces the residual,
-        // so the quadratic convergence near the solution is kept.
+        // Backtracking: a Newton correction computed with factors of the
+        // iterate it starts from (`fresh_step`) that does not reduce the
+        // residual is halved, down to MIN_STEP_LENGTH, before it is taken.
+        // Newton from the previous step's state diverged without it on the
+        // fitted asperities grid (1 mm cells at the rock corners) at dt =
+        // 0.025 and 0.1 s; a full step is still taken whenever it reduces the
+        // residual, so the quadratic convergence near the solution is kept.
         const MIN_STEP_LENGTH: f64 = 1.0 / 64.0;
         let mut step_length = 1.0;
         let mut fresh_step = false;
+        // Whether the factors are Newton's Jacobian. Picard's first
+        // correction of a solve is taken whole: it solves the Oseen problem
+        // of the initial guess, which is no better an iterate, only another
+        // one. From rest in the flowing rock face (Re 1000) that step cut
+        // the relative residual 3-fold but raised its norm (the inflow's
+        // convection enters the right-hand side), and halving it back
+        // towards rest cost 50 iterations without converging. Later Picard
+        // steps are halved as Newton's are: that damping is what brings the
+        // steady Re 1000 cavity from rest.
+        let mut newton_factors = false;
         // The last correction, from x_prev.
         let mut correction: Vec<f64> = Vec::new();
         // With a penalty the system mixes rows 1/eps apart in scale, and the
@@ -1122,7 +1132,7 @@ impl FluidSolver {
                 });
             }
             if rn > previous_residual && !converged {
-                if fresh_step && step_length > MIN_STEP_LENGTH {
+                if fresh_step && (newton_factors || it > 1) && step_length > MIN_STEP_LENGTH {
                     step_length *= 0.5;
                     report.backtracks += 1;
                     if newton && report.backtracks == BACKTRACKS_BEFORE_PICARD {
@@ -1151,8 +1161,9 @@ impl FluidSolver {
                     previous_residual = f64::INFINITY;
                     continue;
                 }
-                // The shortest step did not help either: take it, and let
-                // the divergence and iteration limits judge.
+                // The shortest step did not help either (or the step was
+                // Picard's): take it, and let the divergence and iteration
+                // limits judge.
             }
             // Chord iterations: keep the factorisation while the residual
             // falls fast enough; the defect correction below converges to
@@ -1196,6 +1207,7 @@ impl FluidSolver {
                 })?));
                 report.factor_seconds += t1.elapsed().as_secs_f64();
                 report.factorisations += 1;
+                newton_factors = newton;
                 if tracing::enabled!(tracing::Level::DEBUG) {
                     // How well the fresh factors solve their own matrix.
                     let mut d = r.clone();

@@ -481,3 +481,66 @@ fn momentum_supg_cavity_re1000_matches_ghia_in_fewer_picard_iterations() {
         "Picard took {its_supg} iterations with momentum SUPG, {its_galerkin} without"
     );
 }
+
+/// Picard's first step from rest raises the residual norm of a flow at
+/// Re = 1000 (0.15 m/s peak inflow into the top 1 cm of a 3 cm tall, 30 cm
+/// long channel of water: the inflow's own convection enters the residual) before
+/// the iteration contracts. Picard must take that step, not halve it back
+/// towards rest: backtracking that first step cost the flowing rock face
+/// of benchmark 4 its first step (50 iterations, residual 1.5e-7; here 50
+/// iterations end at 0.68). Later Picard steps are still damped (the
+/// steady Re 1000 cavity from rest needs it, the test above). The
+/// converged step also carries the inflow out: the outlet's volume flux
+/// equals the inlet's.
+#[test]
+fn picard_from_rest_converges_where_its_first_step_raises_the_residual() {
+    let cfg = r#"
+        [material]
+        density = 1000.0
+        viscosity = 1e-3
+        specific_heat = 4200.0
+        conductivity = 0.6
+        [time]
+        scheme = "bdf2"
+        [boundary.left]
+        velocity = ["6 * 0.1 * (y - 0.02) * (0.03 - y) / 1e-4 * (1 + signum(y - 0.02)) / 2", 0]
+        [boundary.right]
+        outflow = true
+        [boundary.bottom]
+        no_slip = true
+        [boundary.top]
+        no_slip = true
+    "#;
+    let mut f = solver_on(cfg, [0.0, 0.0], [0.3, 0.03], 60, 15, Shape::Quad);
+    let r = f.advance(0.05, &PenaltyData::none(f.n_nodes())).unwrap();
+    // Volume fluxes through x = 0 and x = 0.3 m: Simpson on each cell's
+    // three nodes, exact for the Q2 velocity.
+    let flux = |x: f64| {
+        let n = 30;
+        (0..=n)
+            .map(|k| {
+                let y = 0.03 * k as f64 / n as f64;
+                let w = if k == 0 || k == n {
+                    1.0
+                } else if k % 2 == 1 {
+                    4.0
+                } else {
+                    2.0
+                };
+                w * f.sample([x, y]).unwrap().velocity[0]
+            })
+            .sum::<f64>()
+            * 0.03
+            / (3.0 * n as f64)
+    };
+    let (q_in, q_out) = (flux(0.0), flux(0.3));
+    eprintln!(
+        "Re 1000 channel from rest: {} Picard iterations, flux in {q_in:.6e}, out {q_out:.6e} m^2/s",
+        r.picard_iterations
+    );
+    assert!((q_in - 1e-3).abs() < 1e-6 * 1e-3, "inflow flux {q_in}");
+    assert!(
+        (q_out - q_in).abs() < 1e-3 * q_in,
+        "outflow {q_out} against {q_in}"
+    );
+}
