@@ -58,15 +58,19 @@ export WM_PROJECT_DIR="${WM_PROJECT_DIR:-/usr/share/openfoam}"
 export LD_LIBRARY_PATH="$lib_dir${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 cd "$case_dir"
 
+# The grid: the template's blockMesh, unless the coordinator wrote one
+# from [fluid] mesh.
 if [ ! -f constant/polyMesh/faces ] && [ ! -f constant/polyMesh/faces.gz ]; then
     say "blockMesh"
     blockMesh -case "$case_dir" || die "blockMesh failed in $case_dir; its output is above in $log"
-    # Initial fields that vary in space (the asperities' overlap water starts
-    # at the rock's temperature, as the built-in fluid's [fluid.initial]).
-    if [ -f system/setExprFieldsDict ]; then
-        say "setExprFields"
-        setExprFields -case "$case_dir" || die "setExprFields failed in $case_dir; its output is above in $log"
-    fi
+fi
+# Initial fields that vary in space (the asperities' overlap water starts
+# at the rock's temperature, as the built-in fluid's [fluid.initial]), once
+# per prepared case.
+if [ -f system/setExprFieldsDict ] && [ ! -f .tfsi-fields-set ]; then
+    say "setExprFields"
+    setExprFields -case "$case_dir" || die "setExprFields failed in $case_dir; its output is above in $log"
+    touch .tfsi-fields-set
 fi
 
 child=""

@@ -51,7 +51,8 @@ pub fn check(config: &Path) -> Result<String, String> {
 
 /// An OpenFOAM fluid: the template was prepared (placeholders all set) by
 /// `prepare`; here OpenFOAM must be installed and the template's mesh must
-/// build. The adapter library is reported, not built (`up` builds it).
+/// build (or, with [fluid] mesh, the written one pass checkMesh). The
+/// adapter library is reported, not built (`up` builds it).
 fn check_openfoam(foam: &OpenFoamLaunch, case: &Path) -> Result<String, String> {
     if !crate::openfoam::solver_installed() {
         return Err(format!(
@@ -59,7 +60,13 @@ fn check_openfoam(foam: &OpenFoamLaunch, case: &Path) -> Result<String, String> 
             foam.adapter.join("build.sh").display()
         ));
     }
-    let out = Command::new("blockMesh")
+    // The grid: the template's blockMesh, or the polyMesh `prepare` wrote
+    // from [fluid] mesh, which OpenFOAM's own checkMesh then judges.
+    let (utility, count_prefix) = match foam.fluid.mesh {
+        None => ("blockMesh", "nCells:"),
+        Some(_) => ("checkMesh", "cells:"),
+    };
+    let out = Command::new(utility)
         .arg("-case")
         .arg(case)
         .env(
@@ -67,20 +74,26 @@ fn check_openfoam(foam: &OpenFoamLaunch, case: &Path) -> Result<String, String> 
             std::env::var_os("WM_PROJECT_DIR").unwrap_or_else(|| "/usr/share/openfoam".into()),
         )
         .output()
-        .map_err(|e| format!("[fluid]: cannot run blockMesh: {e}"))?;
+        .map_err(|e| format!("[fluid]: cannot run {utility}: {e}"))?;
     let text =
         String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     if !out.status.success() {
         let tail: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+        let what = match foam.fluid.mesh {
+            None => format!(
+                "the OpenFOAM template {}",
+                foam.fluid.template_dir.display()
+            ),
+            Some(_) => "the polyMesh written from [fluid] mesh".to_string(),
+        };
         return Err(format!(
-            "[fluid]: blockMesh failed on the OpenFOAM template {}:\n{}",
-            foam.fluid.template_dir.display(),
+            "[fluid]: {utility} failed on {what}:\n{}",
             tail[tail.len().saturating_sub(12)..].join("\n")
         ));
     }
     let cells = text
         .lines()
-        .find_map(|l| l.trim().strip_prefix("nCells:"))
+        .find_map(|l| l.trim().strip_prefix(count_prefix))
         .map(|n| n.trim().to_string())
         .unwrap_or_else(|| "?".into());
     let lib = crate::openfoam::library_path();

@@ -17,6 +17,13 @@
 //! NY = 21
 //! ```
 //!
+//! `mesh = { file = "grid.msh" }` (any `[mesh]` spec of the built-in fluid,
+//! 2D) replaces the template's blockMesh grid: the mesh is written into
+//! the prepared case as `constant/polyMesh`, extruded one cell thick, its
+//! second-order cells split into first-order ones and its named boundaries
+//! the patches (`tfsi_mesh::io::polymesh`). The template's `0/` files must
+//! name the same patches.
+//!
 //! `up` prepares `DIR/fluid_case` with `prepare_case.sh` (dt and end time from
 //! [run], eps from [coupling], the material from here), builds the adapter
 //! when its library is missing or stale (`build.sh`, output in
@@ -27,6 +34,8 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+
+use serde::Deserialize;
 
 /// Env var naming the adapter folder (with `prepare_case.sh`,
 /// `run_participant.sh`, `build.sh`), overriding the search.
@@ -121,7 +130,13 @@ pub struct FoamFluid {
     pub material: FoamMaterial,
     /// Placeholder overrides, NAME -> VALUE, in the config's order.
     pub parameters: Vec<(String, String)>,
+    /// `[fluid] mesh`, read: the grid instead of the template's blockMesh.
+    pub mesh: Option<tfsi_mesh::Mesh>,
 }
+
+/// The z thickness (m) of a polyMesh written from `[fluid] mesh`: any
+/// thickness gives the same 2D solution; 5 cm as the blockMesh templates.
+const EXTRUSION_THICKNESS: f64 = 0.05;
 
 fn positive(table: &toml::Table, key: &str, full: &str) -> Result<f64, OpenFoamError> {
     let v = table
@@ -161,7 +176,7 @@ impl FoamFluid {
         adapter: &Path,
     ) -> Result<Self, OpenFoamError> {
         for key in fluid.keys() {
-            const KEYS: [&str; 7] = [
+            const KEYS: [&str; 8] = [
                 "backend",
                 "case",
                 "processes",
@@ -169,11 +184,12 @@ impl FoamFluid {
                 "material",
                 "parameters",
                 "overlap",
+                "mesh",
             ];
             if !KEYS.contains(&key.as_str()) {
                 return Err(config_err(
                     key,
-                    "unknown key for backend = \"openfoam\" (expected case, processes, decomposition, material, parameters, overlap; the grid and boundary conditions are the template's, sized by [fluid.parameters])",
+                    "unknown key for backend = \"openfoam\" (expected case, processes, decomposition, material, parameters, overlap, mesh; the boundary conditions are the template's, its grid sized by [fluid.parameters] unless `mesh` gives one)",
                 ));
             }
         }
@@ -341,6 +357,25 @@ impl FoamFluid {
                 ))
             }
         }
+        let mesh = match fluid.get("mesh") {
+            None => None,
+            Some(v) => {
+                let spec = tfsi_mesh::spec::MeshSpec::deserialize(v.clone()).map_err(|e| {
+                    config_err(
+                        "mesh",
+                        format!("must be a mesh spec ({{ file = \"grid.msh\" }} or a generator), got {v}: {e}"),
+                    )
+                })?;
+                let mesh = spec
+                    .load(case_dir)
+                    .map_err(|e| config_err("mesh", e.to_string()))?;
+                // Refused here, before any process starts, rather than
+                // when the case is prepared.
+                tfsi_mesh::io::polymesh::polymesh_files(&mesh, EXTRUSION_THICKNESS)
+                    .map_err(|e| config_err("mesh", format!("cannot be an OpenFOAM mesh: {e}")))?;
+                Some(mesh)
+            }
+        };
         Ok(FoamFluid {
             template,
             template_dir,
@@ -348,6 +383,7 @@ impl FoamFluid {
             decomposition,
             material,
             parameters,
+            mesh,
         })
     }
 
@@ -401,6 +437,24 @@ impl FoamFluid {
                 message: text.trim().to_string(),
                 log: log.display().to_string(),
             });
+        }
+        if let Some(mesh) = &self.mesh {
+            // The written grid replaces the template's: run_participant.sh
+            // runs blockMesh only where there is no polyMesh.
+            let dir = dest.join("constant").join("polyMesh");
+            tfsi_mesh::io::write_polymesh(mesh, EXTRUSION_THICKNESS, &dir).map_err(|e| {
+                OpenFoamError::Io {
+                    path: dir.display().to_string(),
+                    reason: e.to_string(),
+                }
+            })?;
+            let block_mesh = dest.join("system").join("blockMeshDict");
+            if block_mesh.is_file() {
+                std::fs::remove_file(&block_mesh).map_err(|e| OpenFoamError::Io {
+                    path: block_mesh.display().to_string(),
+                    reason: e.to_string(),
+                })?;
+            }
         }
         Ok(())
     }
@@ -563,6 +617,16 @@ parameters = { NX = 4, LX = 0.1, VISCOUS_HEATING = false, T_WALL = "273" }
             ("processes = 2", "processes = 0", "fluid.processes"),
             ("processes = 2", "processes = 2\nmesh = 3", "fluid.mesh"),
             (
+                "processes = 2",
+                "processes = 2\nmesh = { generator = \"box\", lower = [0, 0, 0], upper = [1, 1, 1], cells = [1, 1, 1], shape = \"hexahedron\" }",
+                "extruded from a 2D mesh",
+            ),
+            (
+                "processes = 2",
+                "processes = 2\nmesh = { file = \"no_such.msh\" }",
+                "no_such.msh",
+            ),
+            (
                 "viscosity = 1,",
                 "viscosity = -1,",
                 "fluid.material.viscosity",
@@ -608,6 +672,33 @@ parameters = { NX = 4, LX = 0.1, VISCOUS_HEATING = false, T_WALL = "273" }
                 .to_string();
             assert!(e.contains(key), "{to}: {e}");
         }
+    }
+
+    /// `[fluid] mesh` is written into the prepared case as its polyMesh, in
+    /// place of the template's blockMeshDict (OpenFOAM itself not needed:
+    /// prepare_case.sh is bash).
+    #[test]
+    fn a_fluid_mesh_becomes_the_prepared_cases_polymesh() {
+        let text = OK.to_string()
+            + "mesh = { generator = \"rectangle\", lower = [0, 0], upper = [0.1, 1], cells = [2, 3], shape = \"quad\" }\n";
+        let f =
+            FoamFluid::from_config(&table(&text), Path::new("/nonexistent"), &adapter()).unwrap();
+        assert_eq!(f.mesh.as_ref().map(|m| m.n_cells()), Some(6));
+        let dest = std::env::temp_dir().join(format!("tfsi-foam-mesh-{}", std::process::id()));
+        let run = crate::config::RunConfig {
+            name: "mesh".into(),
+            dt: 0.1,
+            end_time: 1.0,
+            output: dest.clone(),
+            write_every: 1,
+        };
+        f.prepare_case(&adapter(), &dest, &run, 1e-3, &dest.with_extension("log"))
+            .unwrap();
+        let owner = std::fs::read_to_string(dest.join("constant/polyMesh/owner")).unwrap();
+        assert!(owner.contains("nCells:6 "), "{owner}");
+        assert!(!dest.join("system/blockMeshDict").exists());
+        let _ = std::fs::remove_dir_all(&dest);
+        let _ = std::fs::remove_file(dest.with_extension("log"));
     }
 
     #[test]

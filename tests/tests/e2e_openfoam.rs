@@ -692,6 +692,72 @@ fn two_processes_agree_with_serial_through_the_coordinator() {
     assert!(du <= 1e-6 && dt <= 1e-6, "{du} {dt}");
 }
 
+/// `[fluid] mesh` gives OpenFOAM a grid written by the coordinator
+/// (tfsi_mesh::io::polymesh) instead of the template's blockMesh: on the
+/// same cells (benchmark 4's template ungraded, 51 x 2*10 cells, against a
+/// generated 51 x 20 rectangle; the coarse rocks) the coupled run is the same to the linear
+/// solvers' tolerance, whatever the order of the cells and faces. Fails if
+/// a face points the wrong way, a patch is misnamed, or the bridge maps a
+/// written cell to the wrong field value.
+#[test]
+fn a_fluid_mesh_from_the_config_runs_as_the_templates_own_grid() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
+        return;
+    }
+    let text = edit(
+        &edit(
+            &edit(
+                &edit(
+                    &openfoam_case("asperities"),
+                    "end_time = 4.0",
+                    "end_time = 0.2",
+                ),
+                "file = \"asperities_medium.msh\"",
+                &format!(
+                    "file = \"{}\"",
+                    workspace()
+                        .join("cases/asperities/asperities_coarse.msh")
+                        .display()
+                ),
+            ),
+            "NX = 101 ",
+            "NX = 51 ",
+        ),
+        "NY = 20 ",
+        "GY = 1.0\nNY = 10 ",
+    );
+    let block_mesh = fluid_fields(&run_ok("asperities-blockmesh", &text));
+    let written = fluid_fields(&run_ok(
+        "asperities-written-mesh",
+        &edit(
+            &text,
+            "processes = 1",
+            "processes = 1\nmesh = { generator = \"rectangle\", lower = [0, 0], upper = [5, 1], cells = [51, 20], shape = \"quad\" }",
+        ),
+    ));
+    // blockMesh and the generator place the same points with different
+    // round-off: order the cells by their centroids on a micrometre grid.
+    let on_grid = |f: &FluidFields| {
+        let mut cells = by_position(f);
+        cells.sort_by_key(|c| ((c.0[1] * 1e6).round() as i64, (c.0[0] * 1e6).round() as i64));
+        cells
+    };
+    let (a, b) = (on_grid(&block_mesh), on_grid(&written));
+    assert_eq!(a.len(), 51 * 20);
+    assert_eq!(a.len(), b.len());
+    let u_scale = a.iter().map(|c| c.1[0].abs()).fold(0.0, f64::max);
+    let (mut du, mut dt) = (0.0f64, 0.0f64);
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x.0[0] - y.0[0]).abs() < 1e-9 && (x.0[1] - y.0[1]).abs() < 1e-9);
+        du = du.max((x.1[0] - y.1[0]).abs().max((x.1[1] - y.1[1]).abs()) / u_scale);
+        dt = dt.max((x.2 - y.2).abs() / x.2);
+    }
+    eprintln!(
+        "benchmark 4 template, 51 x 20 cells to 0.2 s: written polyMesh vs blockMesh u {du:.2e} (of max u_x {u_scale:.3e} m/s), T {dt:.2e} (relative)"
+    );
+    assert!(du <= 1e-6 && dt <= 1e-6, "{du} {dt}");
+}
+
 // ------------------------------------------------------------------ faults
 
 #[test]
