@@ -278,22 +278,23 @@ mod tests {
     use super::*;
     use crate::generate::{rectangle, Shape};
 
-    fn parse_list<T: std::str::FromStr>(text: &str) -> Vec<T> {
-        let body = &text[text.find("\n\n").unwrap()..];
-        body.lines()
+    /// The entries of a written list: the lines between its `(` and `)`.
+    fn entries(text: &str) -> impl Iterator<Item = &str> {
+        text[text.find("\n\n").unwrap()..]
+            .lines()
             .skip_while(|l| !l.starts_with('('))
             .skip(1)
             .take_while(|l| !l.starts_with(')'))
+    }
+
+    fn parse_list<T: std::str::FromStr>(text: &str) -> Vec<T> {
+        entries(text)
             .map(|l| l.trim().parse().ok().unwrap())
             .collect()
     }
 
     fn parse_faces(text: &str) -> Vec<Vec<usize>> {
-        let body = &text[text.find("\n\n").unwrap()..];
-        body.lines()
-            .skip_while(|l| !l.starts_with('('))
-            .skip(1)
-            .take_while(|l| !l.starts_with(')'))
+        entries(text)
             .map(|l| {
                 let inner = &l[l.find('(').unwrap() + 1..l.len() - 1];
                 inner.split(' ').map(|x| x.parse().unwrap()).collect()
@@ -302,11 +303,7 @@ mod tests {
     }
 
     fn parse_points(text: &str) -> Vec<[f64; 3]> {
-        let body = &text[text.find("\n\n").unwrap()..];
-        body.lines()
-            .skip_while(|l| !l.starts_with('('))
-            .skip(1)
-            .take_while(|l| !l.starts_with(')'))
+        entries(text)
             .map(|l| {
                 let v: Vec<f64> = l[1..l.len() - 1]
                     .split(' ')
