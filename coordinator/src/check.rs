@@ -62,9 +62,20 @@ fn check_openfoam(foam: &OpenFoamLaunch, case: &Path) -> Result<String, String> 
     }
     // The grid: the template's blockMesh, or the polyMesh `prepare` wrote
     // from [fluid] mesh, which OpenFOAM's own checkMesh then judges.
-    let (utility, count_prefix) = match foam.fluid.mesh {
-        None => ("blockMesh", "nCells:"),
-        Some(_) => ("checkMesh", "cells:"),
+    let (utility, count_prefix, grid) = match foam.fluid.polymesh {
+        None => (
+            "blockMesh",
+            "nCells:",
+            format!(
+                "the OpenFOAM template {}",
+                foam.fluid.template_dir.display()
+            ),
+        ),
+        Some(_) => (
+            "checkMesh",
+            "cells:",
+            "the polyMesh written from [fluid] mesh".to_string(),
+        ),
     };
     let out = Command::new(utility)
         .arg("-case")
@@ -79,15 +90,8 @@ fn check_openfoam(foam: &OpenFoamLaunch, case: &Path) -> Result<String, String> 
         String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     if !out.status.success() {
         let tail: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
-        let what = match foam.fluid.mesh {
-            None => format!(
-                "the OpenFOAM template {}",
-                foam.fluid.template_dir.display()
-            ),
-            Some(_) => "the polyMesh written from [fluid] mesh".to_string(),
-        };
         return Err(format!(
-            "[fluid]: {utility} failed on {what}:\n{}",
+            "[fluid]: {utility} failed on {grid}:\n{}",
             tail[tail.len().saturating_sub(12)..].join("\n")
         ));
     }

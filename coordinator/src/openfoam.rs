@@ -130,8 +130,9 @@ pub struct FoamFluid {
     pub material: FoamMaterial,
     /// Placeholder overrides, NAME -> VALUE, in the config's order.
     pub parameters: Vec<(String, String)>,
-    /// `[fluid] mesh`, read: the grid instead of the template's blockMesh.
-    pub mesh: Option<tfsi_mesh::Mesh>,
+    /// `[fluid] mesh` as the polyMesh it becomes: the grid instead of the
+    /// template's blockMesh.
+    pub polymesh: Option<tfsi_mesh::io::PolyMesh>,
 }
 
 /// The z thickness (m) of a polyMesh written from `[fluid] mesh`: any
@@ -357,7 +358,9 @@ impl FoamFluid {
                 ))
             }
         }
-        let mesh = match fluid.get("mesh") {
+        // Built here, so that a mesh OpenFOAM cannot take is refused before
+        // any process starts; prepare_case writes it.
+        let polymesh = match fluid.get("mesh") {
             None => None,
             Some(v) => {
                 let spec = tfsi_mesh::spec::MeshSpec::deserialize(v.clone()).map_err(|e| {
@@ -369,11 +372,11 @@ impl FoamFluid {
                 let mesh = spec
                     .load(case_dir)
                     .map_err(|e| config_err("mesh", e.to_string()))?;
-                // Refused here, before any process starts, rather than
-                // when the case is prepared.
-                tfsi_mesh::io::polymesh::polymesh_files(&mesh, EXTRUSION_THICKNESS)
-                    .map_err(|e| config_err("mesh", format!("cannot be an OpenFOAM mesh: {e}")))?;
-                Some(mesh)
+                Some(
+                    tfsi_mesh::io::PolyMesh::extruded(&mesh, EXTRUSION_THICKNESS).map_err(|e| {
+                        config_err("mesh", format!("cannot be an OpenFOAM mesh: {e}"))
+                    })?,
+                )
             }
         };
         Ok(FoamFluid {
@@ -383,7 +386,7 @@ impl FoamFluid {
             decomposition,
             material,
             parameters,
-            mesh,
+            polymesh,
         })
     }
 
@@ -438,15 +441,13 @@ impl FoamFluid {
                 log: log.display().to_string(),
             });
         }
-        if let Some(mesh) = &self.mesh {
+        if let Some(polymesh) = &self.polymesh {
             // The written grid replaces the template's: run_participant.sh
             // runs blockMesh only where there is no polyMesh.
             let dir = dest.join("constant").join("polyMesh");
-            tfsi_mesh::io::write_polymesh(mesh, EXTRUSION_THICKNESS, &dir).map_err(|e| {
-                OpenFoamError::Io {
-                    path: dir.display().to_string(),
-                    reason: e.to_string(),
-                }
+            polymesh.write(&dir).map_err(|e| OpenFoamError::Io {
+                path: dir.display().to_string(),
+                reason: e.to_string(),
             })?;
             let block_mesh = dest.join("system").join("blockMeshDict");
             if block_mesh.is_file() {
@@ -683,7 +684,7 @@ parameters = { NX = 4, LX = 0.1, VISCOUS_HEATING = false, T_WALL = "273" }
             + "mesh = { generator = \"rectangle\", lower = [0, 0], upper = [0.1, 1], cells = [2, 3], shape = \"quad\" }\n";
         let f =
             FoamFluid::from_config(&table(&text), Path::new("/nonexistent"), &adapter()).unwrap();
-        assert_eq!(f.mesh.as_ref().map(|m| m.n_cells()), Some(6));
+        assert_eq!(f.polymesh.as_ref().map(|p| p.n_cells), Some(6));
         let dest = std::env::temp_dir().join(format!("tfsi-foam-mesh-{}", std::process::id()));
         let run = crate::config::RunConfig {
             name: "mesh".into(),

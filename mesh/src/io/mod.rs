@@ -6,6 +6,6 @@ pub mod pvd;
 pub mod vtu;
 
 pub use gmsh::read_msh;
-pub use polymesh::write_polymesh;
+pub use polymesh::PolyMesh;
 pub use pvd::PvdWriter;
 pub use vtu::{write_vtu, Field, Location};

@@ -25,12 +25,44 @@ type CellEdge = (usize, [usize; 2]);
 /// The empty patch of the extruded faces (the name the case templates use).
 pub const FRONT_AND_BACK: &str = "frontAndBack";
 
-/// The polyMesh files of `mesh` extruded by `thickness` (m) along z, as
-/// (file name, contents): points, faces, owner, neighbour, boundary.
-pub fn polymesh_files(
-    mesh: &Mesh,
-    thickness: f64,
-) -> Result<Vec<(&'static str, String)>, MeshError> {
+/// (file name, contents) of the polyMesh files.
+type Files = Vec<(&'static str, String)>;
+
+/// The polyMesh of a 2D mesh extruded one cell thick, built (and so
+/// checked) once and written where it is needed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolyMesh {
+    /// Finite volumes (the first-order 2D cells).
+    pub n_cells: usize,
+    /// points, faces, owner, neighbour, boundary.
+    files: Files,
+}
+
+impl PolyMesh {
+    /// `mesh` extruded by `thickness` (m) along z.
+    pub fn extruded(mesh: &Mesh, thickness: f64) -> Result<Self, MeshError> {
+        let (n_cells, files) = polymesh_files(mesh, thickness)?;
+        Ok(PolyMesh { n_cells, files })
+    }
+
+    /// Write the files into `dir` (created; usually
+    /// `<case>/constant/polyMesh`).
+    pub fn write(&self, dir: &Path) -> Result<(), MeshError> {
+        let io = |path: &Path, e: std::io::Error| MeshError::Io {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        };
+        std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+        for (name, text) in &self.files {
+            let path = dir.join(name);
+            std::fs::write(&path, text).map_err(|e| io(&path, e))?;
+        }
+        Ok(())
+    }
+}
+
+/// The cell count and the polyMesh files of `mesh` extruded by `thickness`.
+fn polymesh_files(mesh: &Mesh, thickness: f64) -> Result<(usize, Files), MeshError> {
     if mesh.dim != 2 {
         return Err(MeshError::Invalid(format!(
             "an OpenFOAM mesh is extruded from a 2D mesh; this one is {}D",
@@ -200,7 +232,7 @@ pub fn polymesh_files(
         );
     }
     bnd.push_str(")\n");
-    Ok(vec![
+    let files = vec![
         ("points", header("vectorField", "points", None) + &points),
         ("faces", header("faceList", "faces", None) + &face_text),
         (
@@ -215,23 +247,8 @@ pub fn polymesh_files(
             "boundary",
             header("polyBoundaryMesh", "boundary", None) + &bnd,
         ),
-    ])
-}
-
-/// Write [`polymesh_files`] into `dir` (created; usually
-/// `<case>/constant/polyMesh`).
-pub fn write_polymesh(mesh: &Mesh, thickness: f64, dir: &Path) -> Result<(), MeshError> {
-    let files = polymesh_files(mesh, thickness)?;
-    let io = |path: &Path, e: std::io::Error| MeshError::Io {
-        path: path.display().to_string(),
-        reason: e.to_string(),
-    };
-    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
-    for (name, text) in files {
-        let path = dir.join(name);
-        std::fs::write(&path, text).map_err(|e| io(&path, e))?;
-    }
-    Ok(())
+    ];
+    Ok((cells.len(), files))
 }
 
 fn header(class: &str, object: &str, note: Option<&str>) -> String {
@@ -340,7 +357,9 @@ mod tests {
             let mesh = rectangle([0.0, 0.0], [1.5, 1.0], nx, ny, shape)
                 .and_then(|m| m.to_quadratic())
                 .unwrap();
-            let files: HashMap<_, _> = polymesh_files(&mesh, t).unwrap().into_iter().collect();
+            let poly = PolyMesh::extruded(&mesh, t).unwrap();
+            assert_eq!(poly.n_cells, nx * ny * cells_per_q2);
+            let files: HashMap<_, _> = poly.files.into_iter().collect();
             let points = parse_points(&files["points"]);
             let faces = parse_faces(&files["faces"]);
             let owner: Vec<usize> = parse_list(&files["owner"]);
@@ -423,7 +442,7 @@ mod tests {
                 .collect();
             block.tags.retain(|&t| t != left);
         }
-        let err = polymesh_files(&mesh, 0.1).unwrap_err().to_string();
+        let err = PolyMesh::extruded(&mesh, 0.1).unwrap_err().to_string();
         assert!(
             err.contains("4 boundary edges have no named boundary tag"),
             "{err}"
