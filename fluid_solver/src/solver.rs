@@ -1262,6 +1262,8 @@ impl FluidSolver {
         let s = &self.space;
         let mat = &self.config.material;
         let (rho, mu) = (mat.density, mat.viscosity);
+        // Galerkin alone assembles one block, not four: the Picard loop
+        // reassembles it every iteration.
         if !self.config.solver.momentum_supg {
             let [node] = s.assemble_blocks(|ci| {
                 let (c, g, r) = (&s.cells[ci], &s.geometry[ci], s.reference(ci));
