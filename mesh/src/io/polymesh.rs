@@ -260,6 +260,8 @@ fn header(class: &str, object: &str, note: Option<&str>) -> String {
 
 /// The vertex lists of the first-order 2D cells, each counter-clockwise.
 fn counter_clockwise_cells(mesh: &Mesh) -> Result<Vec<Vec<usize>>, MeshError> {
+    // A valid mesh has no inverted cell: 2D cells run counter-clockwise.
+    mesh.validate()?;
     let mut out = Vec::with_capacity(mesh.n_cells());
     for (c, kind, nodes, _) in mesh.iter_cells() {
         if !matches!(kind, CellKind::Tri3 | CellKind::Quad4) {
@@ -268,24 +270,7 @@ fn counter_clockwise_cells(mesh: &Mesh) -> Result<Vec<Vec<usize>>, MeshError> {
                 kind.name()
             )));
         }
-        let area: f64 = (0..nodes.len())
-            .map(|k| {
-                let a = mesh.points[nodes[k]];
-                let b = mesh.points[nodes[(k + 1) % nodes.len()]];
-                a[0] * b[1] - b[0] * a[1]
-            })
-            .sum();
-        let mut v = nodes.to_vec();
-        if area < 0.0 {
-            v.reverse();
-        } else if area == 0.0 {
-            return Err(MeshError::BadElement {
-                cell: c,
-                kind: kind.name(),
-                jacobian: 0.0,
-            });
-        }
-        out.push(v);
+        out.push(nodes.to_vec());
     }
     Ok(out)
 }
