@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Build the OpenFOAM adapter: libtfsiFoam.so = C++ fvOption tfsiPenalty +
-# functionObject tfsiCoupling + the Rust bridge (static library).
+# functionObject tfsiCoupling + the Rust bridge (static library), and the
+# solver tfsiBuoyantBoussinesqPimpleFoam (OpenFOAM's, with the overlap's
+# volume source in its continuity equation; step 5) for
+# `[fluid.overlap] solid_dilatation = true`.
 #
 # Works on a fresh Debian 12 machine as root: installs Debian's OpenFOAM
 # (v1912) if absent, fetches its matching source for the headers (Debian
@@ -9,8 +12,9 @@
 # when everything is up to date.
 #
 # Usage: adapters/openfoam/build.sh          prints the library path last
-#        adapters/openfoam/build.sh --if-stale  only when the library is missing
-#            or older than its sources (what run_participant.sh checks)
+#        adapters/openfoam/build.sh --if-stale  only when the library or the
+#            solver is missing or older than its sources (what
+#            run_participant.sh checks)
 # Env:   TFSI_CACHE        cache root (default ~/.cache/tfsi)
 #        CARGO_TARGET_DIR  where cargo builds the bridge (default <repo>/target)
 #        TFSI_BRIDGE_PROFILE  cargo profile of the bridge (default release)
@@ -26,7 +30,8 @@ say() { echo "openfoam build: $*" >&2; }
 die() { echo "openfoam build: error: $*" >&2; exit 1; }
 
 if [ "${1:-}" = "--if-stale" ]; then
-    if [ -f "$lib" ] && [ -z "$(find "$here/src" "$here/bridge/src" "$here/bridge/Cargo.toml" \
+    if [ -f "$lib" ] && [ -x "$cache/bin/tfsiBuoyantBoussinesqPimpleFoam" ] \
+            && [ ! "$here/build.sh" -nt "$cache/bin/tfsiBuoyantBoussinesqPimpleFoam" ] && [ -z "$(find "$here/src" "$here/bridge/src" "$here/bridge/Cargo.toml" \
             "$repo/adapters/protocol/src" "$here/build.sh" -newer "$lib" -print -quit 2>/dev/null)" ]; then
         say "$lib is up to date"
         echo "$lib"
@@ -51,11 +56,17 @@ case "$upstream" in
     *) say "warning: built and tested against OpenFOAM 1912, found $foam_version" ;;
 esac
 
-# 2. Headers: the matching source from Debian's source archive.
+# 2. Headers: the matching source from Debian's source archive. The
+# libraries' headers for the adapter, and for tfsiBuoyantBoussinesqPimpleFoam
+# (step 5) the solver's own sources and the headers it includes.
 src_root="$cache/src"
 src="$src_root/openfoam-OpenFOAM-v${upstream}"
 stamp="$src/.tfsi-lnInclude-done"
-if [ ! -f "$stamp" ]; then
+solver_stamp="$src/.tfsi-solver-sources-done"
+solver_dir="applications/solvers/heatTransfer"
+solver_libs="sampling TurbulenceModels/turbulenceModels TurbulenceModels/incompressible
+             thermophysicalModels/radiation surfMesh fileFormats"
+if [ ! -f "$stamp" ] || [ ! -f "$solver_stamp" ]; then
     mkdir -p "$src_root"
     tarball="$src_root/openfoam_${upstream}.orig.tar.bz2"
     if [ ! -f "$tarball" ]; then
@@ -75,23 +86,39 @@ if [ ! -f "$stamp" ]; then
             || die "apt-get source openfoam failed (is deb-src enabled and the network up?)"
         [ -f "$tarball" ] || die "expected $tarball after apt-get source"
     fi
-    say "extracting src/OpenFOAM, src/OSspecific/POSIX, src/finiteVolume, src/meshTools"
-    tar xjf "$tarball" -C "$src_root" --wildcards \
-        "openfoam-OpenFOAM-v${upstream}/src/OpenFOAM/*" \
-        "openfoam-OpenFOAM-v${upstream}/src/OSspecific/POSIX/*" \
-        "openfoam-OpenFOAM-v${upstream}/src/finiteVolume/*" \
-        "openfoam-OpenFOAM-v${upstream}/src/meshTools/*"
     # lnInclude = a symlink to every header and template source below each
     # library's directory (what wmakeLnInclude does, in well under a second).
-    for d in OpenFOAM OSspecific/POSIX finiteVolume meshTools; do
-        dir="$src/src/$d"
-        rm -rf "$dir/lnInclude"
-        mkdir -p "$dir/lnInclude"
-        find "$dir" -path "$dir/lnInclude" -prune -o -type f \
-            \( -name '*.H' -o -name '*.C' -o -name '*.h' -o -name '*.hxx' -o -name '*.cxx' \) \
-            -exec ln -sf -t "$dir/lnInclude" {} +
-    done
-    touch "$stamp"
+    link_includes() {
+        for d in "$@"; do
+            local dir="$src/src/$d"
+            rm -rf "$dir/lnInclude"
+            mkdir -p "$dir/lnInclude"
+            find "$dir" -path "$dir/lnInclude" -prune -o -type f \
+                \( -name '*.H' -o -name '*.C' -o -name '*.h' -o -name '*.hxx' -o -name '*.cxx' \) \
+                -exec ln -sf -t "$dir/lnInclude" {} +
+        done
+    }
+    if [ ! -f "$stamp" ]; then
+        say "extracting src/OpenFOAM, src/OSspecific/POSIX, src/finiteVolume, src/meshTools"
+        tar xjf "$tarball" -C "$src_root" --wildcards \
+            "openfoam-OpenFOAM-v${upstream}/src/OpenFOAM/*" \
+            "openfoam-OpenFOAM-v${upstream}/src/OSspecific/POSIX/*" \
+            "openfoam-OpenFOAM-v${upstream}/src/finiteVolume/*" \
+            "openfoam-OpenFOAM-v${upstream}/src/meshTools/*"
+        link_includes OpenFOAM OSspecific/POSIX finiteVolume meshTools
+        touch "$stamp"
+    fi
+    if [ ! -f "$solver_stamp" ]; then
+        say "extracting $solver_dir/buoyantBoussinesq{Pimple,Simple}Foam and the headers they include"
+        patterns=("openfoam-OpenFOAM-v${upstream}/$solver_dir/buoyantBoussinesqPimpleFoam/*"
+                  "openfoam-OpenFOAM-v${upstream}/$solver_dir/buoyantBoussinesqSimpleFoam/*"
+                  "openfoam-OpenFOAM-v${upstream}/src/transportModels/*")
+        for d in $solver_libs; do patterns+=("openfoam-OpenFOAM-v${upstream}/src/$d/*"); done
+        tar xjf "$tarball" -C "$src_root" --wildcards "${patterns[@]}"
+        # shellcheck disable=SC2086
+        link_includes $solver_libs
+        touch "$solver_stamp"
+    fi
 fi
 
 # 3. The Rust bridge (a static library, C ABI).
@@ -144,6 +171,39 @@ if [ "$relink" = 1 ]; then
         || die "linking $lib failed (output above)"
     mv "$lib.tmp" "$lib"
 fi
+# 5. tfsiBuoyantBoussinesqPimpleFoam: Debian's buoyantBoussinesqPimpleFoam
+# built from its own source with one change, a volume source in the
+# pressure equation: laplacian(rAUf, p_rgh) = div(phiHbyA) - S, with S the
+# field tfsiSolidDilatation that the tfsiPenalty fvOption keeps (chi div u_s
+# with `solidDilatation yes`, else zero), so that div(phi) = S. The change
+# is applied here, to the fetched source; nothing of OpenFOAM's is in this
+# repository. Rebuilt when missing or older than this script.
+solver_name=tfsiBuoyantBoussinesqPimpleFoam
+solver_bin="$cache/bin/$solver_name"
+if [ ! -x "$solver_bin" ] || [ "$here/build.sh" -nt "$solver_bin" ]; then
+    work="$obj_dir/$solver_name"
+    rm -rf "$work"; mkdir -p "$work" "$cache/bin"
+    cp "$src/$solver_dir/buoyantBoussinesqPimpleFoam/"*.H "$work/"
+    cp "$src/$solver_dir/buoyantBoussinesqPimpleFoam/buoyantBoussinesqPimpleFoam.C" "$work/$solver_name.C"
+    cp "$src/$solver_dir/buoyantBoussinesqSimpleFoam/readTransportProperties.H" "$work/"
+    continuity='fvm::laplacian(rAUf, p_rgh) == fvc::div(phiHbyA)'
+    [ "$(grep -cF "$continuity" "$work/pEqn.H")" = 1 ] \
+        || die "OpenFOAM's $solver_dir/buoyantBoussinesqPimpleFoam/pEqn.H has no single '$continuity' line to add the solid's dilatation to (not OpenFOAM 1912?)"
+    sed -i "s|$continuity|$continuity - mesh.lookupObject<volScalarField>(\"tfsiSolidDilatation\")|" "$work/pEqn.H"
+    say "compiling $solver_name (OpenFOAM's solver with the overlap's volume source)"
+    s="$src/src"
+    "$cxx" "${flags[@]}" -w -I"$work" -I"$s/sampling/lnInclude" \
+        -I"$s/TurbulenceModels/turbulenceModels/lnInclude" -I"$s/TurbulenceModels/incompressible/lnInclude" \
+        -I"$s/transportModels" -I"$s/transportModels/incompressible/singlePhaseTransportModel" \
+        -I"$s/thermophysicalModels/radiation/lnInclude" -I"$s/surfMesh/lnInclude" -I"$s/fileFormats/lnInclude" \
+        "$work/$solver_name.C" -o "$solver_bin.tmp" \
+        -L/usr/lib -lfiniteVolume -lfvOptions -lmeshTools -lsampling -lturbulenceModels \
+        -lincompressibleTurbulenceModels -lincompressibleTransportModels -lradiationModels \
+        -latmosphericModels -lOpenFOAM -lPstream -ldl -lm \
+        || die "compiling $solver_name failed (output above)"
+    mv "$solver_bin.tmp" "$solver_bin"
+fi
+
 # Up to date now, also when only this script or a source without effect on
 # the objects changed: the staleness rule above (and run_participant.sh's)
 # compares against the library's time.

@@ -84,8 +84,16 @@ for kv in "$@"; do
     [[ "$kv" == *=* ]] || die "extra argument '$kv' is not NAME=VALUE"
     k="${kv%%=*}"
     [[ "$k" =~ ^[A-Z][A-Z0-9_]*$ ]] || die "placeholder name '$k' must be upper case (A-Z, 0-9, _)"
+    [ "$k" != APPLICATION ] || die "APPLICATION follows SOLID_DILATATION; set that instead"
     value["$k"]="${kv#*=}"
 done
+# The overlap's continuity: div U = 0 is Debian's solver, div U = chi div u_s
+# our build of it (adapters/openfoam/build.sh, step 5).
+case "${value[SOLID_DILATATION]:-no}" in
+    yes) value[APPLICATION]=tfsiBuoyantBoussinesqPimpleFoam ;;
+    no) value[APPLICATION]=buoyantBoussinesqPimpleFoam ;;
+    *) die "SOLID_DILATATION must be yes or no, got '${value[SOLID_DILATATION]}'" ;;
+esac
 
 files=$(grep -rl '@[A-Z][A-Z0-9_]*@' "$dest" || true)
 for f in $files; do

@@ -5,9 +5,10 @@
 #   The coordinator spawns this with TFSI_ZENOH_CONNECT, TFSI_RUN and
 #   TFSI_PARTICIPANT set and stdout/stderr going to the run's
 #   logs/fluid.log. np > 1 runs decomposePar and mpirun -np <np> ... -parallel.
-# Env:  TFSI_OPENFOAM_LIB_DIR  use the adapter library in this folder and do
-#                              not build it (default: build.sh's cache, rebuilt
-#                              when older than its sources)
+# Env:  TFSI_OPENFOAM_LIB_DIR  use the adapter library in this folder (and
+#                              tfsiBuoyantBoussinesqPimpleFoam in ../bin) and
+#                              do not build them (default: build.sh's cache,
+#                              rebuilt when older than their sources)
 #       TFSI_CACHE             cache root (default ~/.cache/tfsi)
 #       TFSI_OPENFOAM_SPLIT    subdomains per direction for np > 1, e.g. "(1 2 1)"
 #                              (default: np slabs along x)
@@ -36,20 +37,28 @@ done
 command -v buoyantBoussinesqPimpleFoam >/dev/null 2>&1 \
     || die "OpenFOAM is not installed (apt-get install openfoam, or adapters/openfoam/build.sh as root)"
 
-# The adapter library, rebuilt when older than any of its sources.
+# The adapter library (and our solver), rebuilt when older than any of
+# their sources.
 if [ -n "${TFSI_OPENFOAM_LIB_DIR:-}" ]; then
     lib_dir="$TFSI_OPENFOAM_LIB_DIR"
 else
     lib_dir="${TFSI_CACHE:-$HOME/.cache/tfsi}/openfoam/lib"
-    lib="$lib_dir/libtfsiFoam.so"
-    if [ ! -f "$lib" ] || [ -n "$(find "$here/src" "$here/bridge/src" "$here/bridge/Cargo.toml" \
-            "$repo/adapters/protocol/src" "$here/build.sh" -newer "$lib" -print -quit 2>/dev/null)" ]; then
-        say "building the adapter (adapters/openfoam/build.sh)"
-        "$here/build.sh" >&2 || die "adapters/openfoam/build.sh failed; its output is above in $log"
-    fi
+    "$here/build.sh" --if-stale >/dev/null \
+        || die "adapters/openfoam/build.sh failed; its output is above in $log"
 fi
 [ -f "$lib_dir/libtfsiFoam.so" ] \
     || die "no adapter library $lib_dir/libtfsiFoam.so; build it with adapters/openfoam/build.sh"
+
+# The solver the case names: Debian's, or ours with the overlap's volume
+# source ([fluid.overlap] solid_dilatation = true).
+app="$(awk '$1 == "application" { sub(/;.*/, "", $2); print $2; exit }' "$case_dir/system/controlDict")"
+case "$app" in
+    buoyantBoussinesqPimpleFoam) solver=buoyantBoussinesqPimpleFoam ;;
+    tfsiBuoyantBoussinesqPimpleFoam)
+        solver="$(dirname "$lib_dir")/bin/$app"
+        [ -x "$solver" ] || die "no $solver (the solver of [fluid.overlap] solid_dilatation = true); build it with adapters/openfoam/build.sh" ;;
+    *) die "$case_dir/system/controlDict names application '$app'; this adapter runs buoyantBoussinesqPimpleFoam or tfsiBuoyantBoussinesqPimpleFoam" ;;
+esac
 
 export RUST_LOG="${RUST_LOG:-info}"
 # Empty: no fluid.pvd (set so that mpirun -x always finds it).
@@ -92,14 +101,14 @@ EOF
     decomposePar -force -case "$case_dir" || die "decomposePar failed in $case_dir; its output is above in $log"
     root_flag=()
     [ "$(id -u)" = 0 ] && root_flag=(--allow-run-as-root)
-    say "mpirun -np $np buoyantBoussinesqPimpleFoam -parallel"
+    say "mpirun -np $np $app -parallel"
     mpirun -np "$np" "${root_flag[@]}" --oversubscribe \
         -x LD_LIBRARY_PATH -x WM_PROJECT_DIR -x TFSI_ZENOH_CONNECT -x TFSI_RUN -x TFSI_PARTICIPANT \
         -x RUST_LOG -x TFSI_FLUID_OUTPUT \
-        buoyantBoussinesqPimpleFoam -case "$case_dir" -parallel &
+        "$solver" -case "$case_dir" -parallel &
 else
-    say "buoyantBoussinesqPimpleFoam in $case_dir"
-    buoyantBoussinesqPimpleFoam -case "$case_dir" &
+    say "$app in $case_dir"
+    "$solver" -case "$case_dir" &
 fi
 child=$!
 wait "$child"
@@ -107,7 +116,7 @@ status=$?
 # A trapped signal interrupts wait; wait again for the real exit status.
 while kill -0 "$child" 2>/dev/null; do wait "$child"; status=$?; done
 if [ "$status" -ne 0 ]; then
-    die "buoyantBoussinesqPimpleFoam exited with status $status in $case_dir; its output is above in $log"
+    die "$app exited with status $status in $case_dir; its output is above in $log"
 fi
 if [ "$np" -gt 1 ]; then
     reconstructPar -case "$case_dir" >/dev/null 2>&1 || say "warning: reconstructPar failed in $case_dir (the processor* folders hold the results)"

@@ -4,6 +4,7 @@
 #include "fvmSup.H"
 #include "fvcGrad.H"
 #include "volFields.H"
+#include "surfaceFields.H"
 #include "addToRunTimeSelectionTable.H"
 
 namespace Foam
@@ -29,7 +30,21 @@ Foam::fv::tfsiPenalty::tfsiPenalty
     viscousHeating_(false),
     nu_(0),
     Cp_(0),
-    heatStorage_(true)
+    heatStorage_(true),
+    followSolidDilatation_(false),
+    solidDilatation_
+    (
+        IOobject
+        (
+            "tfsiSolidDilatation",
+            mesh.time().timeName(),
+            mesh,
+            IOobject::NO_READ,
+            IOobject::NO_WRITE
+        ),
+        mesh,
+        dimensionedScalar(dimless/dimTime, Zero)
+    )
 {
     read(dict);
 }
@@ -63,10 +78,13 @@ bool Foam::fv::tfsiPenalty::read(const dictionary& dict)
         }
     }
     heatStorage_ = c.lookupOrDefault<Switch>("heatStorage", true);
+    followSolidDilatation_ = c.lookupOrDefault<Switch>("solidDilatation", false);
     Info<< "    tfsiPenalty: relaxation time " << relaxationTime_ << " s on "
         << fieldNames_ << ", viscous heating "
         << (viscousHeating_ ? "on" : "off") << ", heat storage in the overlap "
-        << (heatStorage_ ? "on" : "off (left to the solid)") << endl;
+        << (heatStorage_ ? "on" : "off (left to the solid)")
+        << ", continuity in the overlap "
+        << (followSolidDilatation_ ? "div U = chi div u_s" : "div U = 0") << endl;
     return true;
 }
 
@@ -89,12 +107,111 @@ const Foam::tfsi::PenaltyData& checkedData(const Foam::fvMesh& mesh)
 } // namespace
 
 
+void Foam::fv::tfsiPenalty::updateSolidDilatation(const volVectorField& U)
+{
+    // The discrete divergence of the solid velocity, face by face as
+    // fvc::flux(HbyA) sees it: where the penalty holds U = u_s, HbyA is u_s,
+    // so this source is what keeps the pressure equation from fighting the
+    // penalty inside an expanding solid. A face between a covered and an
+    // uncovered cell takes the covered cell's u_s (the solid's own velocity,
+    // not a mean with the water's), a boundary face U's boundary value (as
+    // HbyA there: zero on the walls the rocks stand on).
+    const tfsi::PenaltyData& d = tfsi::PenaltyData::get();
+    const labelUList& own = mesh_.owner();
+    const labelUList& nei = mesh_.neighbour();
+    const surfaceVectorField& Sf = mesh_.Sf();
+    const surfaceScalarField& w = mesh_.weights();
+
+    auto faceVelocity = []
+    (
+        scalar wo, scalar chio, const vector& uo, scalar chin, const vector& un
+    )
+    {
+        return chio > 0 && chin > 0 ? wo*uo + (1 - wo)*un
+             : chio > 0 ? uo : un;
+    };
+
+    scalarField div(mesh_.nCells(), Zero);
+    forAll(nei, facei)
+    {
+        const label o = own[facei], n = nei[facei];
+        if (d.chi[o] > 0 || d.chi[n] > 0)
+        {
+            const scalar flux =
+                faceVelocity
+                (
+                    w[facei], d.chi[o], d.velocity[o], d.chi[n], d.velocity[n]
+                ) & Sf[facei];
+            div[o] += flux;
+            div[n] -= flux;
+        }
+    }
+
+    // Processor faces need the neighbour rank's chi and u_s.
+    volScalarField chi
+    (
+        IOobject("tfsiChi", mesh_.time().timeName(), mesh_),
+        mesh_, dimensionedScalar(dimless, Zero)
+    );
+    volVectorField us
+    (
+        IOobject("tfsiSolidVelocity", mesh_.time().timeName(), mesh_),
+        mesh_, dimensionedVector(dimVelocity, Zero)
+    );
+    chi.primitiveFieldRef() = d.chi;
+    us.primitiveFieldRef() = d.velocity;
+    chi.correctBoundaryConditions();
+    us.correctBoundaryConditions();
+
+    forAll(mesh_.boundary(), patchi)
+    {
+        const fvPatch& p = mesh_.boundary()[patchi];
+        const labelUList& cells = p.faceCells();
+        const vectorField& pSf = Sf.boundaryField()[patchi];
+        if (p.coupled())
+        {
+            const scalarField& pw = w.boundaryField()[patchi];
+            const scalarField chin(chi.boundaryField()[patchi].patchNeighbourField());
+            const vectorField usn(us.boundaryField()[patchi].patchNeighbourField());
+            forAll(cells, i)
+            {
+                const label o = cells[i];
+                if (d.chi[o] > 0 || chin[i] > 0)
+                {
+                    div[o] +=
+                        faceVelocity
+                        (
+                            pw[i], d.chi[o], d.velocity[o], chin[i], usn[i]
+                        ) & pSf[i];
+                }
+            }
+        }
+        else
+        {
+            const vectorField& Ub = U.boundaryField()[patchi];
+            forAll(cells, i)
+            {
+                if (d.chi[cells[i]] > 0)
+                {
+                    div[cells[i]] += Ub[i] & pSf[i];
+                }
+            }
+        }
+    }
+    solidDilatation_.primitiveFieldRef() = d.chi*div/mesh_.V().field();
+}
+
+
 void Foam::fv::tfsiPenalty::addSup(fvMatrix<vector>& eqn, const label fieldi)
 {
     const tfsi::PenaltyData& d = checkedData(mesh_);
     if (!d.ready)
     {
         return;
+    }
+    if (followSolidDilatation_)
+    {
+        updateSolidDilatation(eqn.psi());
     }
     volScalarField::Internal coeff
     (

@@ -22,12 +22,24 @@
             nu                    1e-3;   // m2/s
             Cp                    4200;   // J/(kg K)
             heatStorage           yes;    // optional (default yes)
+            solidDilatation       no;     // optional (default no)
         }
+
+    solidDilatation yes keeps chi div u_s (1/s, the solid velocity's discrete
+    divergence, face by face as the pressure equation's flux of HbyA) in the
+    registered field tfsiSolidDilatation, the overlap's volume source in the
+    continuity equation of tfsiBuoyantBoussinesqPimpleFoam (build.sh): div U
+    = chi div u_s, so that the water the penalty ties to an expanding solid
+    may expand with it. With div U = 0 there the pressure equation fights the
+    penalty, and on a grid fitted to the solid that pressure, ~ u_s L/eps,
+    drives the water at the solid's faces (docs/fluid.md). The field exists
+    (zero) with the switch off, so the solver runs either way.
 */
 #ifndef tfsiPenalty_H
 #define tfsiPenalty_H
 
 #include "fvOption.H"
+#include "volFields.H"
 
 namespace Foam
 {
@@ -43,6 +55,15 @@ class tfsiPenalty
     scalar nu_;
     scalar Cp_;
     bool heatStorage_;
+    //- Whether solidDilatation_ follows the solid (else it stays zero)
+    bool followSolidDilatation_;
+    //- chi div u_s (1/s), the overlap's volume source in the continuity
+    //  equation of tfsiBuoyantBoussinesqPimpleFoam (registered as
+    //  tfsiSolidDilatation; zero until the first advance)
+    volScalarField solidDilatation_;
+
+    //- Update solidDilatation_ from the penalty data and U's boundary values
+    void updateSolidDilatation(const volVectorField& U);
 
 public:
 
