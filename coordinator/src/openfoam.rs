@@ -47,7 +47,7 @@ pub const ENV_FLUID_OUTPUT: &str = "TFSI_FLUID_OUTPUT";
 
 /// Placeholders the coordinator sets itself from [run], [coupling] and
 /// [fluid.material]; a `[fluid.parameters]` entry must not contradict them.
-const DERIVED: [(&str, &str); 11] = [
+const DERIVED: [(&str, &str); 13] = [
     ("DT", "[run] dt"),
     ("END_TIME", "[run] end_time"),
     ("EPS", "[coupling] penalty_relaxation_time"),
@@ -62,6 +62,8 @@ const DERIVED: [(&str, &str); 11] = [
     ),
     ("WRITE_INTERVAL", "[run] write_every"),
     ("HEAT_STORAGE", "[fluid.overlap] heat_storage"),
+    ("SOLID_DILATATION", "[fluid.overlap] solid_dilatation"),
+    ("APPLICATION", "[fluid.overlap] solid_dilatation"),
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -326,35 +328,38 @@ impl FoamFluid {
             }
         }
         // [fluid.overlap] heat_storage, as for the built-in fluid
-        // (fluid_solver's OverlapSettings): the adapter's heatStorage switch.
+        // (fluid_solver's OverlapSettings): the adapter's heatStorage switch;
+        // solid_dilatation: the continuity div U = chi div u_s in the
+        // overlap (tfsiBuoyantBoussinesqPimpleFoam, adapters/openfoam).
         match fluid.get("overlap") {
             None => {}
             Some(toml::Value::Table(o)) => {
                 for (k, v) in o {
-                    match (k.as_str(), v) {
-                        ("heat_storage", toml::Value::Boolean(b)) => parameters.push((
-                            "HEAT_STORAGE".to_string(),
-                            if *b { "yes" } else { "no" }.to_string(),
-                        )),
-                        ("heat_storage", v) => {
-                            return Err(config_err(
-                                "overlap.heat_storage",
-                                format!("must be true or false, got {v}"),
-                            ))
-                        }
+                    let name = match k.as_str() {
+                        "heat_storage" => "HEAT_STORAGE",
+                        "solid_dilatation" => "SOLID_DILATATION",
                         _ => {
                             return Err(config_err(
                                 &format!("overlap.{k}"),
-                                "unknown key (expected heat_storage)",
+                                "unknown key (expected heat_storage or solid_dilatation)",
                             ))
                         }
-                    }
+                    };
+                    let toml::Value::Boolean(b) = v else {
+                        return Err(config_err(
+                            &format!("overlap.{k}"),
+                            format!("must be true or false, got {v}"),
+                        ));
+                    };
+                    parameters.push((name.to_string(), if *b { "yes" } else { "no" }.to_string()));
                 }
             }
             Some(v) => {
                 return Err(config_err(
                     "overlap",
-                    format!("must be a table (heat_storage = true | false), got {v}"),
+                    format!(
+                        "must be a table (heat_storage, solid_dilatation = true | false), got {v}"
+                    ),
                 ))
             }
         }
@@ -607,6 +612,21 @@ parameters = { NX = 4, LX = 0.1, VISCOUS_HEATING = false, T_WALL = "273" }
     }
 
     #[test]
+    fn the_overlap_switches_become_the_adapters_placeholders() {
+        let text = format!("{OK}overlap = {{ heat_storage = false, solid_dilatation = true }}\n");
+        let f =
+            FoamFluid::from_config(&table(&text), Path::new("/nonexistent"), &adapter()).unwrap();
+        let get = |name: &str| {
+            f.parameters
+                .iter()
+                .find(|(k, _)| k == name)
+                .map(|(_, v)| v.as_str())
+        };
+        assert_eq!(get("HEAT_STORAGE"), Some("no"));
+        assert_eq!(get("SOLID_DILATATION"), Some("yes"));
+    }
+
+    #[test]
     fn bad_fluid_tables_name_the_key() {
         for (from, to, key) in [
             (
@@ -652,6 +672,16 @@ parameters = { NX = 4, LX = 0.1, VISCOUS_HEATING = false, T_WALL = "273" }
                 "NX = 4",
                 "HEAT_STORAGE = false",
                 "[fluid.overlap] heat_storage",
+            ),
+            (
+                "processes = 2",
+                "processes = 2\noverlap = { solid_dilatation = \"yes\" }",
+                "fluid.overlap.solid_dilatation",
+            ),
+            (
+                "NX = 4",
+                "APPLICATION = \"simpleFoam\"",
+                "[fluid.overlap] solid_dilatation",
             ),
             ("NX = 4", "DT = 4", "[run] dt"),
             ("NX = 4", "NU = 4", "fluid.parameters.NU"),

@@ -229,6 +229,12 @@ pub struct OverlapSettings {
     /// so the solid's own capacity is the overlap's.
     #[serde(default = "default_heat_storage")]
     pub heat_storage: bool,
+    /// `true` asks for the continuity div u = chi div u_s in the overlap, the
+    /// OpenFOAM backend's remedy for a grid fitted to an expanding solid.
+    /// This solver keeps div u = 0 there (its inf-sup stable pressure does not
+    /// fight the penalty the same way) and refuses `true`.
+    #[serde(default)]
+    pub solid_dilatation: bool,
 }
 
 fn default_heat_storage() -> bool {
@@ -239,6 +245,7 @@ impl Default for OverlapSettings {
     fn default() -> Self {
         OverlapSettings {
             heat_storage: default_heat_storage(),
+            solid_dilatation: false,
         }
     }
 }
@@ -301,6 +308,9 @@ impl FluidConfig {
         }
         if self.solver.max_nonlinear_iterations == 0 {
             return Err("`solver.max_nonlinear_iterations` must be at least 1".to_string());
+        }
+        if self.overlap.solid_dilatation {
+            return Err("`overlap.solid_dilatation = true` is the OpenFOAM backend's (its collocated pressure needs the solid's dilatation in the overlap's continuity); the built-in fluid keeps div u = 0 there: remove it".to_string());
         }
         if !self.gravity.iter().all(|g| g.is_finite()) {
             return Err(format!("`gravity` must be finite, got {:?}", self.gravity));

@@ -145,6 +145,25 @@ fn bad_expression_and_unknown_key_are_named() {
     assert!(msg.contains("conductivty"), "{msg}");
 }
 
+/// `[fluid.overlap] solid_dilatation` is the OpenFOAM backend's: the
+/// built-in fluid says so instead of running another model silently.
+#[test]
+fn solid_dilatation_is_refused_with_the_reason() {
+    let (_, r) = run_case(
+        "dilatation",
+        &CASE.replace("INFLOW", "1").replace(
+            "[fluid.material]",
+            "[fluid.overlap]\nsolid_dilatation = true\n\n[fluid.material]",
+        ),
+    );
+    let msg = r.unwrap_err().to_string();
+    eprintln!("{msg}");
+    assert!(
+        msg.contains("solid_dilatation") && msg.contains("OpenFOAM") && msg.contains("div u = 0"),
+        "{msg}"
+    );
+}
+
 /// The same box given as `shape = "polygons"` runs the case to the bit,
 /// and a malformed polygon list is named.
 #[test]
