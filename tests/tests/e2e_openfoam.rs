@@ -208,8 +208,7 @@ fn couette_vtu_errors(run: &Path, recorded: &FluidFields) -> (f64, f64) {
     let density = vtu_section_array(&vtu, "CellData", "penalty_force_density");
     let force: f64 = mesh
         .iter_cells()
-        .enumerate()
-        .map(|(c, (_, _, nodes, _))| {
+        .map(|(c, _, nodes, _)| {
             let p: Vec<[f64; 3]> = nodes.iter().map(|&i| mesh.points[i]).collect();
             let n = p.len();
             let area = (0..n)
@@ -756,6 +755,141 @@ fn a_fluid_mesh_from_the_config_runs_as_the_templates_own_grid() {
         "benchmark 4 template, 51 x 20 cells to 0.2 s: written polyMesh vs blockMesh u {du:.2e} (of max u_x {u_scale:.3e} m/s), T {dt:.2e} (relative)"
     );
     assert!(du <= 1e-6 && dt <= 1e-6, "{du} {dt}");
+}
+
+/// The rocks' area (per unit depth) with the recorded displacement at the
+/// last iteration of `step` (step 0: undeformed), by the cells' corners
+/// (exact for the bilinear cells of asperities_fine.msh).
+fn rock_area(record: &RunRecord, step: u64) -> f64 {
+    let frame = record
+        .meshes
+        .iter()
+        .find(|m| m.participant == "solid")
+        .expect("the solid's mesh");
+    let displacement = record
+        .fields
+        .iter()
+        .filter(|f| f.participant == "solid" && f.field == "displacement" && f.step == step)
+        .max_by_key(|f| f.iteration)
+        .map(|f| (f.values.clone(), f.components));
+    let mesh = &frame.mesh;
+    let at = |n: usize| match &displacement {
+        Some((d, c)) => [
+            mesh.points[n][0] + d[c * n],
+            mesh.points[n][1] + d[c * n + 1],
+        ],
+        None => [mesh.points[n][0], mesh.points[n][1]],
+    };
+    mesh.iter_cells()
+        .map(|(_, kind, nodes, _)| {
+            let corners: Vec<_> = nodes[..kind.n_vertices()].iter().map(|&n| at(n)).collect();
+            tfsi_mesh::geometry::polygon::polygon_area(&corners)
+        })
+        .sum()
+}
+
+/// The water's volume flux out of the right-hand boundary (x = 5 m) at the
+/// last iteration of `step`: each cell with a face there, its velocity
+/// times the face's length.
+fn outflow(record: &RunRecord, step: u64) -> f64 {
+    let frame = record
+        .meshes
+        .iter()
+        .find(|m| m.participant == "fluid")
+        .expect("the fluid's mesh");
+    let u = &record
+        .fields
+        .iter()
+        .filter(|f| f.participant == "fluid" && f.field == "velocity" && f.step == step)
+        .max_by_key(|f| f.iteration)
+        .expect("the fluid's velocity")
+        .values;
+    let mesh = &frame.mesh;
+    mesh.iter_cells()
+        .map(|(c, _, nodes, _)| {
+            let ys: Vec<f64> = nodes
+                .iter()
+                .filter(|&&n| (mesh.points[n][0] - 5.0).abs() < 1e-9)
+                .map(|&n| mesh.points[n][1])
+                .collect();
+            if ys.len() == 2 {
+                u[2 * c] * (ys[0] - ys[1]).abs()
+            } else {
+                0.0
+            }
+        })
+        .sum()
+}
+
+/// `[fluid.overlap] solid_dilatation = true` (tfsiBuoyantBoussinesqPimpleFoam,
+/// div U = chi div u_s in the overlap) on the grid fitted to the rocks, in
+/// still water: the water leaves the closed channel's only open boundary at
+/// the rate the rocks' area grows (a conservation law: the water is
+/// incompressible, the rocks' expansion displaces it), and it moves at that
+/// displacement flow's scale Q/H. With div U = 0 (Debian's solver) the same
+/// case drives 0.04-0.09 m/s of water at the rocks' corners in step 1 and
+/// inverts a rock cell in step 3 (docs/benchmarks/asperities.md).
+#[test]
+fn an_expanding_rock_on_a_fitted_grid_displaces_its_own_volume() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
+        return;
+    }
+    let dir = workspace().join("cases/asperities");
+    let case = std::fs::read_to_string(dir.join("tfsi_fitted_still_openfoam.toml")).unwrap();
+    assert!(
+        case.contains("solid_dilatation = true"),
+        "the case's remedy"
+    );
+    let text = edit(
+        &edit(
+            &edit(&case, "end_time = 4.0", "end_time = 0.3"),
+            "file = \"channel_fitted_2mm.msh\"",
+            &format!(
+                "file = \"{}\"",
+                dir.join("channel_fitted_4mm.msh").display()
+            ),
+        ),
+        "file = \"asperities_fine.msh\"",
+        &format!("file = \"{}\"", dir.join("asperities_fine.msh").display()),
+    );
+    let run = run_ok("fitted-still-dilatation", &text);
+    let record = RunRecord::read(&run.join("run.mcap")).unwrap();
+    let (dt, channel_height) = (0.1, 1.0);
+    assert_eq!(record.steps.len(), 3);
+    let mut area = rock_area(&record, 0);
+    for step in 1..=3 {
+        let next = rock_area(&record, step);
+        let growth = (next - area) / dt;
+        area = next;
+        let q = outflow(&record, step);
+        let frame = record
+            .fields
+            .iter()
+            .filter(|f| f.participant == "fluid" && f.field == "velocity" && f.step == step)
+            .max_by_key(|f| f.iteration)
+            .unwrap();
+        let fastest = frame
+            .values
+            .chunks_exact(2)
+            .map(|u| u[0].hypot(u[1]))
+            .fold(0.0, f64::max);
+        eprintln!(
+            "fitted 4 mm, solid_dilatation: step {step}: rocks' area grows {growth:.4e} m^2/s, water out {q:.4e} m^2/s (ratio {:.4}), fastest water {fastest:.3e} m/s = {:.2} Q/H",
+            q / growth,
+            fastest / (q / channel_height)
+        );
+        // First order: the faces between rock and water take the rock
+        // cell's centre velocity (measured 1.0-1.04 on this grid).
+        assert!(
+            (q / growth - 1.0).abs() < 0.05,
+            "step {step}: {q} vs {growth}"
+        );
+        assert!(
+            fastest < 10.0 * q / channel_height,
+            "step {step}: {fastest} m/s against Q/H = {}",
+            q / channel_height
+        );
+    }
 }
 
 // ------------------------------------------------------------------ faults
