@@ -189,73 +189,75 @@ case $bench in
         fi
         # The rocks on fluid grids fitted to their faces, in still water
         # (cases/asperities/tfsi_fitted_still.toml to 1 s on 4 / 2 / 1 mm,
-        # 2-6 min each) and in the flow (tfsi_fitted.toml to 4 s on 4 / 2
-        # mm, 8 / 20 min; 1 mm stops in step 6, the page). 4 and 2 mm are
-        # committed, 1 mm is meshed when gmsh is there.
-        if [ "$backend" = builtin ]; then
-            fitted_grid() {  # prints the h mm grid's path, or nothing
-                local msh=cases/asperities/channel_fitted_${1}mm.msh
-                if [ ! -f "$msh" ]; then
-                    msh=$runs/channel_fitted_${1}mm.msh
-                    if [ ! -f "$msh" ] && [ $figures_only = 0 ]; then
-                        if command -v gmsh >/dev/null; then
-                            gmsh -2 -format msh41 -setnumber hface 0.00$1 \
-                                cases/asperities/channel_fitted.geo -o "$msh" >/dev/null
-                        else
-                            echo "benchmark.sh: no gmsh, so no $1 mm fitted grid (pip install gmsh)" >&2
-                            return
-                        fi
+        # 2-6 min each; OpenFOAM 10-40 s) and in the flow (tfsi_fitted.toml
+        # to 4 s on 4 / 2 mm, 8 / 20 min, the built-in's 1 mm stops in step
+        # 6, the page; OpenFOAM 1 / 4 min). The *_openfoam.toml cases on
+        # OpenFOAM (solid_dilatation). 4 and 2 mm are committed, 1 mm is
+        # meshed when gmsh is there.
+        fitted_suffix=; fitted_prefix=
+        [ "$backend" = openfoam ] && { fitted_suffix=_openfoam; fitted_prefix=openfoam_; }
+        fitted_grid() {  # prints the h mm grid's path, or nothing
+            local msh=cases/asperities/channel_fitted_${1}mm.msh
+            if [ ! -f "$msh" ]; then
+                msh=$runs/channel_fitted_${1}mm.msh
+                if [ ! -f "$msh" ] && [ $figures_only = 0 ]; then
+                    if command -v gmsh >/dev/null; then
+                        gmsh -2 -format msh41 -setnumber hface 0.00$1 \
+                            cases/asperities/channel_fitted.geo -o "$msh" >/dev/null
+                    else
+                        echo "benchmark.sh: no gmsh, so no $1 mm fitted grid (pip install gmsh)" >&2
+                        return
                     fi
                 fi
-                realpath "$msh"
-            }
-            # fitted_run CASE H END DIR: the case on the H mm grid to END.
-            fitted_run() {
-                local msh
-                msh=$(fitted_grid "$2")
-                [ -n "$msh" ] || return 0
-                sed -e "s|^end_time = 4.0|end_time = $3|" \
-                    -e "s|file = \"channel_fitted_2mm.msh\"|file = \"$msh\"|" \
-                    -e "s|file = \"asperities_fine.msh\"|file = \"$(realpath cases/asperities/asperities_fine.msh)\"|" \
-                    "cases/asperities/$1" > "$4.toml"
-                "$bin/coordinator" up --quiet --output "$4" "$4.toml"
-            }
-            for kind in still flow; do
-                fitted=()
-                for h in 4 2 1; do
-                    d=$runs/fitted_${kind}_${h}mm
-                    if [ $figures_only = 0 ]; then
-                        if [ $kind = still ]; then
-                            fitted_run tfsi_fitted_still.toml $h 1.0 "$d"
-                        elif [ $h != 1 ]; then
-                            fitted_run tfsi_fitted.toml $h 4.0 "$d"
-                        fi
-                    fi
-                    [ -f "$d/solid.pvd" ] && fitted+=("$d")
-                done
-                [ ${#fitted[@]} -gt 0 ] || continue
-                {
+            fi
+            realpath "$msh"
+        }
+        # fitted_run CASE H END DIR: the case on the H mm grid to END.
+        fitted_run() {
+            local msh
+            msh=$(fitted_grid "$2")
+            [ -n "$msh" ] || return 0
+            sed -e "s|^end_time = 4.0|end_time = $3|" \
+                -e "s|file = \"channel_fitted_2mm.msh\"|file = \"$msh\"|" \
+                -e "s|file = \"asperities_fine.msh\"|file = \"$(realpath cases/asperities/asperities_fine.msh)\"|" \
+                "cases/asperities/$1" > "$4.toml"
+            "$bin/coordinator" up --quiet --output "$4" "$4.toml"
+        }
+        for kind in still flow; do
+            fitted=()
+            for h in 4 2 1; do
+                d=$runs/${fitted_prefix}fitted_${kind}_${h}mm
+                if [ $figures_only = 0 ]; then
                     if [ $kind = still ]; then
-                        echo "# Benchmark 4's rocks in still water on fitted fluid grids"
-                        echo
-                        echo "cases/asperities/tfsi_fitted_still.toml to 1 s; written by scripts/benchmark.sh asperities (rock_state.py, rock_alone.py)."
-                    else
-                        echo "# Benchmark 4's rocks in the flow on fitted fluid grids"
-                        echo
-                        echo "cases/asperities/tfsi_fitted.toml to 4 s; written by scripts/benchmark.sh asperities (rock_state.py)."
+                        fitted_run tfsi_fitted_still$fitted_suffix.toml $h 1.0 "$d"
+                    elif [ $h != 1 ]; then
+                        fitted_run tfsi_fitted$fitted_suffix.toml $h 4.0 "$d"
                     fi
-                    for d in "${fitted[@]}"; do
-                        echo; echo "## $(basename "$d")"; echo
-                        if [ $kind = still ]; then
-                            python3 scripts/analysis/rock_state.py "$d" 0.5 1
-                            python3 scripts/analysis/rock_alone.py --tables-only "$d"
-                        else
-                            python3 scripts/analysis/rock_state.py "$d" 0.5 1 2 3 4
-                        fi
-                    done
-                } > "$out/fitted_$kind.md"
+                fi
+                [ -f "$d/solid.pvd" ] && fitted+=("$d")
             done
-        fi
+            [ ${#fitted[@]} -gt 0 ] || continue
+            {
+                if [ $kind = still ]; then
+                    echo "# Benchmark 4's rocks in still water on fitted fluid grids"
+                    echo
+                    echo "cases/asperities/tfsi_fitted_still$fitted_suffix.toml to 1 s; written by scripts/benchmark.sh asperities${fitted_suffix:+ --backend openfoam} (rock_state.py, rock_alone.py)."
+                else
+                    echo "# Benchmark 4's rocks in the flow on fitted fluid grids"
+                    echo
+                    echo "cases/asperities/tfsi_fitted$fitted_suffix.toml to 4 s; written by scripts/benchmark.sh asperities${fitted_suffix:+ --backend openfoam} (rock_state.py)."
+                fi
+                for d in "${fitted[@]}"; do
+                    echo; echo "## $(basename "$d")"; echo
+                    if [ $kind = still ]; then
+                        python3 scripts/analysis/rock_state.py "$d" 0.5 1
+                        python3 scripts/analysis/rock_alone.py --tables-only "$d"
+                    else
+                        python3 scripts/analysis/rock_state.py "$d" 0.5 1 2 3 4
+                    fi
+                done
+            } > "$out/fitted_$kind.md"
+        done
         args=()
         for res in coarse medium fine; do
             [ -f "$runs/${backend}_$res/fluid.pvd" ] && args+=("$res=$runs/${backend}_$res")
