@@ -191,9 +191,9 @@ case $bench in
         # (cases/asperities/tfsi_fitted_still.toml to 1 s on 4 / 2 / 1 mm,
         # 2-6 min each; OpenFOAM 10-40 s) and in the flow (tfsi_fitted.toml
         # to 4 s on 4 / 2 mm, 8 / 20 min, the built-in's 1 mm stops in step
-        # 6, the page; OpenFOAM 1 / 4 min). The *_openfoam.toml cases on
-        # OpenFOAM (solid_dilatation). 4 and 2 mm are committed, 1 mm is
-        # meshed when gmsh is there.
+        # 6, the page; OpenFOAM 1 / 2 min, and 1 mm too). The *_openfoam.toml
+        # cases on OpenFOAM (solid_dilatation). 4 and 2 mm are committed,
+        # 1 mm is meshed when gmsh is there.
         fitted_suffix=; fitted_prefix=
         [ "$backend" = openfoam ] && { fitted_suffix=_openfoam; fitted_prefix=openfoam_; }
         fitted_grid() {  # prints the h mm grid's path, or nothing
@@ -230,7 +230,7 @@ case $bench in
                 if [ $figures_only = 0 ]; then
                     if [ $kind = still ]; then
                         fitted_run tfsi_fitted_still$fitted_suffix.toml $h 1.0 "$d"
-                    elif [ $h != 1 ]; then
+                    elif [ $h != 1 ] || [ "$backend" = openfoam ]; then
                         fitted_run tfsi_fitted$fitted_suffix.toml $h 4.0 "$d"
                     fi
                 fi
