@@ -32,7 +32,7 @@
     = chi div u_s, so that the water the penalty ties to an expanding solid
     may expand with it. With div U = 0 there the pressure equation fights the
     penalty, and on a grid fitted to the solid that pressure, ~ u_s L/eps,
-    drives the water at the solid's faces (docs/fluid.md). The field exists
+    drives the water at the solid's faces (docs/theory.md, §3). The field exists
     (zero) with the switch off, so the solver runs either way.
 */
 #ifndef tfsiPenalty_H
