@@ -757,23 +757,38 @@ fn a_fluid_mesh_from_the_config_runs_as_the_templates_own_grid() {
     assert!(du <= 1e-6 && dt <= 1e-6, "{du} {dt}");
 }
 
+/// A participant's recorded mesh (its first).
+fn recorded_mesh<'a>(record: &'a RunRecord, participant: &str) -> &'a tfsi_mesh::mesh::Mesh {
+    &record
+        .meshes
+        .iter()
+        .find(|m| m.participant == participant)
+        .unwrap_or_else(|| panic!("no {participant} mesh in the record"))
+        .mesh
+}
+
+/// A participant's field at the last iteration of `step`, if recorded.
+fn recorded_field<'a>(
+    record: &'a RunRecord,
+    participant: &str,
+    field: &str,
+    step: u64,
+) -> Option<&'a tfsi_coordinator::record::FieldFrame> {
+    record
+        .fields
+        .iter()
+        .filter(|f| f.participant == participant && f.field == field && f.step == step)
+        .max_by_key(|f| f.iteration)
+}
+
 /// The rocks' area (per unit depth) with the recorded displacement at the
 /// last iteration of `step` (step 0: undeformed), by the cells' corners
 /// (exact for the bilinear cells of asperities_fine.msh).
 fn rock_area(record: &RunRecord, step: u64) -> f64 {
-    let frame = record
-        .meshes
-        .iter()
-        .find(|m| m.participant == "solid")
-        .expect("the solid's mesh");
-    let displacement = record
-        .fields
-        .iter()
-        .filter(|f| f.participant == "solid" && f.field == "displacement" && f.step == step)
-        .max_by_key(|f| f.iteration)
-        .map(|f| (f.values.clone(), f.components));
-    let mesh = &frame.mesh;
-    let at = |n: usize| match &displacement {
+    let mesh = recorded_mesh(record, "solid");
+    let displacement =
+        recorded_field(record, "solid", "displacement", step).map(|f| (&f.values, f.components));
+    let at = |n: usize| match displacement {
         Some((d, c)) => [
             mesh.points[n][0] + d[c * n],
             mesh.points[n][1] + d[c * n + 1],
@@ -792,19 +807,10 @@ fn rock_area(record: &RunRecord, step: u64) -> f64 {
 /// last iteration of `step`: each cell with a face there, its velocity
 /// times the face's length.
 fn outflow(record: &RunRecord, step: u64) -> f64 {
-    let frame = record
-        .meshes
-        .iter()
-        .find(|m| m.participant == "fluid")
-        .expect("the fluid's mesh");
-    let u = &record
-        .fields
-        .iter()
-        .filter(|f| f.participant == "fluid" && f.field == "velocity" && f.step == step)
-        .max_by_key(|f| f.iteration)
+    let u = &recorded_field(record, "fluid", "velocity", step)
         .expect("the fluid's velocity")
         .values;
-    let mesh = &frame.mesh;
+    let mesh = recorded_mesh(record, "fluid");
     mesh.iter_cells()
         .map(|(c, _, nodes, _)| {
             let ys: Vec<f64> = nodes
@@ -862,13 +868,8 @@ fn an_expanding_rock_on_a_fitted_grid_displaces_its_own_volume() {
         let growth = (next - area) / dt;
         area = next;
         let q = outflow(&record, step);
-        let frame = record
-            .fields
-            .iter()
-            .filter(|f| f.participant == "fluid" && f.field == "velocity" && f.step == step)
-            .max_by_key(|f| f.iteration)
-            .unwrap();
-        let fastest = frame
+        let fastest = recorded_field(&record, "fluid", "velocity", step)
+            .unwrap()
             .values
             .chunks_exact(2)
             .map(|u| u[0].hypot(u[1]))
