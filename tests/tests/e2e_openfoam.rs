@@ -882,9 +882,10 @@ fn an_expanding_rock_on_a_fitted_grid_displaces_its_own_volume() {
         // Measured 1.01-1.03 on this grid, 1.02-1.05 on 2 mm and 1.02-1.06
         // on 1 mm in these steps: not falling with h at these sizes, and not
         // the solid's side (its FE velocity's boundary flux is the area
-        // growth to 5 digits). Our suspicion, unconfirmed: the faces between
-        // rock and water take the rock cell's centre velocity, which varies
-        // across the rock's thermal skin (0.6 mm per step, under a cell).
+        // growth to 5 digits). Summed over the rock, the source is the flux
+        // of the rock cells' average velocities through the rock-water
+        // faces, not of the rock's face velocity; the two differ across the
+        // rock's thermal skin (0.6 mm per step, under a cell), our reading.
         assert!(
             (q / growth - 1.0).abs() < 0.05,
             "step {step}: {q} vs {growth}"
