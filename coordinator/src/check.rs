@@ -109,8 +109,26 @@ fn check_openfoam(foam: &OpenFoamLaunch, case: &Path) -> Result<String, String> 
             lib.display()
         )
     };
+    let dilatation = foam
+        .fluid
+        .parameters
+        .iter()
+        .any(|(k, v)| k == "SOLID_DILATATION" && v == "yes");
+    let solver_state = if !dilatation {
+        String::new()
+    } else {
+        let solver = crate::openfoam::dilatation_solver_path();
+        if solver.is_file() {
+            format!(", solver (solid_dilatation) {}", solver.display())
+        } else {
+            format!(
+                ", solver (solid_dilatation) {} not built yet (`up` builds it with adapters/openfoam/build.sh)",
+                solver.display()
+            )
+        }
+    };
     Ok(format!(
-        "[fluid] ok: OpenFOAM template {} ({cells} cells, {} process{}), {lib_state}",
+        "[fluid] ok: OpenFOAM template {} ({cells} cells, {} process{}), {lib_state}{solver_state}",
         foam.fluid.template_dir.display(),
         foam.fluid.processes,
         if foam.fluid.processes == 1 { "" } else { "es" }

@@ -515,6 +515,18 @@ pub fn library_path() -> PathBuf {
     cache.join("openfoam/lib/libtfsiFoam.so")
 }
 
+/// Where `adapters/openfoam/build.sh` puts tfsiBuoyantBoussinesqPimpleFoam,
+/// the solver of `[fluid.overlap] solid_dilatation = true` (beside the
+/// library's folder, as run_participant.sh looks for it).
+pub fn dilatation_solver_path() -> PathBuf {
+    let lib = library_path();
+    let lib_dir = lib.parent().unwrap_or(Path::new("."));
+    lib_dir
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join("bin/tfsiBuoyantBoussinesqPimpleFoam")
+}
+
 /// Whether OpenFOAM's solver is on PATH.
 pub fn solver_installed() -> bool {
     std::env::var_os("PATH").is_some_and(|path| {

@@ -1016,6 +1016,58 @@ fn a_missing_adapter_library_is_one_error_naming_the_log() {
     );
 }
 
+/// `solid_dilatation = true` needs tfsiBuoyantBoussinesqPimpleFoam beside
+/// the adapter library: with a library folder that has none, `check` says
+/// it is not built and `up` ends in one error naming the solver and
+/// build.sh, not in Debian's solver run silently without the source.
+#[test]
+fn a_missing_dilatation_solver_is_one_error_naming_it() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
+        return;
+    }
+    let dir = scratch("foam-nosolver");
+    let lib_dir = dir.join("cache/lib");
+    std::fs::create_dir_all(&lib_dir).unwrap();
+    std::fs::copy(
+        tfsi_coordinator::openfoam::library_path(),
+        lib_dir.join("libtfsiFoam.so"),
+    )
+    .unwrap();
+    let case_file = dir.join("tfsi.toml");
+    std::fs::write(
+        &case_file,
+        openfoam_case("couette") + "\n[fluid.overlap]\nsolid_dilatation = true\n",
+    )
+    .unwrap();
+    let check = Command::new(bin_dir().join("coordinator"))
+        .arg("check")
+        .arg(&case_file)
+        .env("TFSI_OPENFOAM_LIB_DIR", &lib_dir)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&check.stdout).to_string() + &stderr(&check);
+    assert!(check.status.success(), "{text}");
+    assert!(
+        text.contains("tfsiBuoyantBoussinesqPimpleFoam not built yet"),
+        "{text}"
+    );
+    let out = Command::new(bin_dir().join("coordinator"))
+        .args(["up", "--quiet", "--output"])
+        .arg(dir.join("run"))
+        .arg(&case_file)
+        .env("TFSI_OPENFOAM_LIB_DIR", &lib_dir)
+        .output()
+        .unwrap();
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("tfsiBuoyantBoussinesqPimpleFoam")
+            && err.contains("build.sh")
+            && err.contains(&dir.join("run/logs/fluid.log").display().to_string()),
+        "{err}"
+    );
+}
+
 /// Pids of OpenFOAM solvers running on the case folder `case`.
 fn solver_pids(case: &Path) -> Vec<u32> {
     let needle = case.display().to_string();
