@@ -11,10 +11,10 @@
 # bridge (release) and compiles the C++ with plain g++. Idempotent and quick
 # when everything is up to date.
 #
-# Usage: adapters/openfoam/build.sh          prints the library path last
-#        adapters/openfoam/build.sh --if-stale  only when the library or the
-#            solver is missing or older than its sources (what
-#            run_participant.sh checks)
+# Usage: adapters/openfoam/build.sh          both; prints the library path last
+#        adapters/openfoam/build.sh --if-stale  only when the library is
+#            missing or older than its sources (what run_participant.sh and
+#            `coordinator up` check); with --solver also the solver
 # Env:   TFSI_CACHE        cache root (default ~/.cache/tfsi)
 #        CARGO_TARGET_DIR  where cargo builds the bridge (default <repo>/target)
 #        TFSI_BRIDGE_PROFILE  cargo profile of the bridge (default release)
@@ -29,17 +29,40 @@ lib="$lib_dir/libtfsiFoam.so"
 say() { echo "openfoam build: $*" >&2; }
 die() { echo "openfoam build: error: $*" >&2; exit 1; }
 
-if [ "${1:-}" = "--if-stale" ]; then
-    if [ -f "$lib" ] && [ -x "$cache/bin/tfsiBuoyantBoussinesqPimpleFoam" ] \
-            && [ ! "$here/build.sh" -nt "$cache/bin/tfsiBuoyantBoussinesqPimpleFoam" ] && [ -z "$(find "$here/src" "$here/bridge/src" "$here/bridge/Cargo.toml" \
+if_stale=0; want_solver=1; solver_flag=0
+for arg in "$@"; do
+    case "$arg" in
+        --if-stale) if_stale=1 ;;
+        --solver) solver_flag=1 ;;
+        *) die "usage: build.sh [--if-stale [--solver]] (got '$*')" ;;
+    esac
+done
+# --if-stale alone keeps the library current; the solver of solid_dilatation
+# only with --solver (so a failure there cannot stop the runs that do not
+# need it). A plain build.sh builds both.
+[ "$if_stale" = 1 ] && [ "$solver_flag" = 0 ] && want_solver=0
+solver_name=tfsiBuoyantBoussinesqPimpleFoam
+solver_bin="$cache/bin/$solver_name"
+solver_version="$cache/bin/.$solver_name.openfoam-version"
+
+# One build at a time per cache (parallel `coordinator up` runs, tests).
+mkdir -p "$cache"
+exec 9>"$cache/.build.lock"
+command -v flock >/dev/null 2>&1 && flock 9
+
+solver_current() {  # built, newer than this script, for the installed OpenFOAM
+    [ -x "$solver_bin" ] && [ ! "$here/build.sh" -nt "$solver_bin" ] \
+        && [ "$(cat "$solver_version" 2>/dev/null)" = "$(dpkg-query -W -f='${Version}' openfoam 2>/dev/null)" ]
+}
+if [ "$if_stale" = 1 ]; then
+    if [ -f "$lib" ] && { [ "$want_solver" = 0 ] || solver_current; } \
+            && [ -z "$(find "$here/src" "$here/bridge/src" "$here/bridge/Cargo.toml" \
             "$repo/adapters/protocol/src" "$here/build.sh" -newer "$lib" -print -quit 2>/dev/null)" ]; then
         say "$lib is up to date"
         echo "$lib"
         exit 0
     fi
-    shift
 fi
-[ $# -eq 0 ] || die "usage: build.sh [--if-stale] (got '$*')"
 
 # 1. OpenFOAM itself.
 if ! command -v buoyantBoussinesqPimpleFoam >/dev/null 2>&1; then
@@ -66,7 +89,7 @@ solver_stamp="$src/.tfsi-solver-sources-done"
 solver_dir="applications/solvers/heatTransfer"
 solver_libs="sampling TurbulenceModels/turbulenceModels TurbulenceModels/incompressible
              thermophysicalModels/radiation surfMesh fileFormats"
-if [ ! -f "$stamp" ] || [ ! -f "$solver_stamp" ]; then
+if [ ! -f "$stamp" ] || { [ "$want_solver" = 1 ] && [ ! -f "$solver_stamp" ]; }; then
     mkdir -p "$src_root"
     tarball="$src_root/openfoam_${upstream}.orig.tar.bz2"
     if [ ! -f "$tarball" ]; then
@@ -108,7 +131,7 @@ if [ ! -f "$stamp" ] || [ ! -f "$solver_stamp" ]; then
         link_includes OpenFOAM OSspecific/POSIX finiteVolume meshTools
         touch "$stamp"
     fi
-    if [ ! -f "$solver_stamp" ]; then
+    if [ "$want_solver" = 1 ] && [ ! -f "$solver_stamp" ]; then
         say "extracting $solver_dir/buoyantBoussinesq{Pimple,Simple}Foam and the headers they include"
         patterns=("openfoam-OpenFOAM-v${upstream}/$solver_dir/buoyantBoussinesqPimpleFoam/*"
                   "openfoam-OpenFOAM-v${upstream}/$solver_dir/buoyantBoussinesqSimpleFoam/*"
@@ -178,9 +201,7 @@ fi
 # with `solidDilatation yes`, else zero), so that div(phi) = S. The change
 # is applied here, to the fetched source; nothing of OpenFOAM's is in this
 # repository. Rebuilt when missing or older than this script.
-solver_name=tfsiBuoyantBoussinesqPimpleFoam
-solver_bin="$cache/bin/$solver_name"
-if [ ! -x "$solver_bin" ] || [ "$here/build.sh" -nt "$solver_bin" ]; then
+if [ "$want_solver" = 1 ] && ! solver_current; then
     work="$obj_dir/$solver_name"
     rm -rf "$work"; mkdir -p "$work" "$cache/bin"
     cp "$src/$solver_dir/buoyantBoussinesqPimpleFoam/"*.H "$work/"
@@ -196,12 +217,13 @@ if [ ! -x "$solver_bin" ] || [ "$here/build.sh" -nt "$solver_bin" ]; then
         -I"$s/TurbulenceModels/turbulenceModels/lnInclude" -I"$s/TurbulenceModels/incompressible/lnInclude" \
         -I"$s/transportModels" -I"$s/transportModels/incompressible/singlePhaseTransportModel" \
         -I"$s/thermophysicalModels/radiation/lnInclude" -I"$s/surfMesh/lnInclude" -I"$s/fileFormats/lnInclude" \
-        "$work/$solver_name.C" -o "$solver_bin.tmp" \
+        "$work/$solver_name.C" -o "$solver_bin.tmp.$$" \
         -L/usr/lib -lfiniteVolume -lfvOptions -lmeshTools -lsampling -lturbulenceModels \
         -lincompressibleTurbulenceModels -lincompressibleTransportModels -lradiationModels \
         -latmosphericModels -lOpenFOAM -lPstream -ldl -lm \
-        || die "compiling $solver_name failed (output above)"
-    mv "$solver_bin.tmp" "$solver_bin"
+        || { rm -f "$solver_bin.tmp.$$"; die "compiling $solver_name failed (output above)"; }
+    mv "$solver_bin.tmp.$$" "$solver_bin"
+    echo "$foam_version" > "$solver_version"
 fi
 
 # Up to date now, also when only this script or a source without effect on

@@ -37,28 +37,33 @@ done
 command -v buoyantBoussinesqPimpleFoam >/dev/null 2>&1 \
     || die "OpenFOAM is not installed (apt-get install openfoam, or adapters/openfoam/build.sh as root)"
 
-# The adapter library (and our solver), rebuilt when older than any of
-# their sources.
-if [ -n "${TFSI_OPENFOAM_LIB_DIR:-}" ]; then
-    lib_dir="$TFSI_OPENFOAM_LIB_DIR"
-else
-    lib_dir="${TFSI_CACHE:-$HOME/.cache/tfsi}/openfoam/lib"
-    "$here/build.sh" --if-stale >/dev/null \
-        || die "adapters/openfoam/build.sh failed; its output is above in $log"
-fi
-[ -f "$lib_dir/libtfsiFoam.so" ] \
-    || die "no adapter library $lib_dir/libtfsiFoam.so; build it with adapters/openfoam/build.sh"
-
 # The solver the case names: Debian's, or ours with the overlap's volume
 # source ([fluid.overlap] solid_dilatation = true).
 app="$(awk '$1 == "application" { sub(/;.*/, "", $2); print $2; exit }' "$case_dir/system/controlDict")"
 case "$app" in
-    buoyantBoussinesqPimpleFoam) solver=buoyantBoussinesqPimpleFoam ;;
-    tfsiBuoyantBoussinesqPimpleFoam)
-        solver="$(dirname "$lib_dir")/bin/$app"
-        [ -x "$solver" ] || die "no $solver (the solver of [fluid.overlap] solid_dilatation = true); build it with adapters/openfoam/build.sh" ;;
+    buoyantBoussinesqPimpleFoam) build_flags=(--if-stale) ;;
+    tfsiBuoyantBoussinesqPimpleFoam) build_flags=(--if-stale --solver) ;;
     *) die "$case_dir/system/controlDict names application '$app'; this adapter runs buoyantBoussinesqPimpleFoam or tfsiBuoyantBoussinesqPimpleFoam" ;;
 esac
+
+# The adapter library (and our solver if the case needs it), rebuilt when
+# older than any of their sources.
+if [ -n "${TFSI_OPENFOAM_LIB_DIR:-}" ]; then
+    [ -d "$TFSI_OPENFOAM_LIB_DIR" ] \
+        || die "TFSI_OPENFOAM_LIB_DIR=$TFSI_OPENFOAM_LIB_DIR is not a folder (it names the folder of libtfsiFoam.so; build one with adapters/openfoam/build.sh)"
+    lib_dir="$(cd "$TFSI_OPENFOAM_LIB_DIR" && pwd)"
+else
+    lib_dir="${TFSI_CACHE:-$HOME/.cache/tfsi}/openfoam/lib"
+    "$here/build.sh" "${build_flags[@]}" >/dev/null \
+        || die "adapters/openfoam/build.sh failed; its output is above in $log"
+fi
+[ -f "$lib_dir/libtfsiFoam.so" ] \
+    || die "no adapter library $lib_dir/libtfsiFoam.so; build it with adapters/openfoam/build.sh"
+solver=buoyantBoussinesqPimpleFoam
+if [ "$app" = tfsiBuoyantBoussinesqPimpleFoam ]; then
+    solver="$(dirname "$lib_dir")/bin/$app"
+    [ -x "$solver" ] || die "no $solver (the solver of [fluid.overlap] solid_dilatation = true); build it with adapters/openfoam/build.sh"
+fi
 
 export RUST_LOG="${RUST_LOG:-info}"
 # Empty: no fluid.pvd (set so that mpirun -x always finds it).

@@ -170,6 +170,14 @@ fn parameter_value(name: &str, v: &toml::Value) -> Result<String, OpenFoamError>
 }
 
 impl FoamFluid {
+    /// Whether `[fluid.overlap] solid_dilatation = true`: the case runs
+    /// tfsiBuoyantBoussinesqPimpleFoam.
+    pub fn solid_dilatation(&self) -> bool {
+        self.parameters
+            .iter()
+            .any(|(k, v)| k == "SOLID_DILATATION" && v == "yes")
+    }
+
     /// Validate `[fluid]` (unknown keys refused) and resolve the template:
     /// a folder relative to `case_dir` (or absolute), else a name of
     /// `foam_cases/` next to the adapter.
@@ -535,9 +543,10 @@ pub fn solver_installed() -> bool {
 }
 
 /// Build the adapter library if it is missing or older than its sources
-/// (`build.sh --if-stale`), output to `log`. Skipped when
-/// `TFSI_OPENFOAM_LIB_DIR` names a library of the user's.
-pub fn ensure_built(adapter: &Path, log: &Path) -> Result<(), OpenFoamError> {
+/// (`build.sh --if-stale`), and with `solver` tfsiBuoyantBoussinesqPimpleFoam
+/// too (`--solver`), output to `log`. Skipped when `TFSI_OPENFOAM_LIB_DIR`
+/// names a library of the user's.
+pub fn ensure_built(adapter: &Path, log: &Path, solver: bool) -> Result<(), OpenFoamError> {
     if std::env::var_os("TFSI_OPENFOAM_LIB_DIR").is_some() {
         return Ok(());
     }
@@ -547,8 +556,12 @@ pub fn ensure_built(adapter: &Path, log: &Path) -> Result<(), OpenFoamError> {
         reason: e.to_string(),
     };
     let file = std::fs::File::create(log).map_err(io)?;
-    let status = Command::new(&script)
-        .arg("--if-stale")
+    let mut command = Command::new(&script);
+    command.arg("--if-stale");
+    if solver {
+        command.arg("--solver");
+    }
+    let status = command
         .stdin(Stdio::null())
         .stdout(Stdio::from(file.try_clone().map_err(io)?))
         .stderr(Stdio::from(file))

@@ -1330,8 +1330,12 @@ pub fn redrive_openfoam(
             &out_dir.join("logs").join("fluid-prepare.log"),
         )
         .map_err(|e| setup(e.to_string()))?;
-    crate::openfoam::ensure_built(&adapter, &out_dir.join("logs").join("openfoam-build.log"))
-        .map_err(|e| setup(e.to_string()))?;
+    crate::openfoam::ensure_built(
+        &adapter,
+        &out_dir.join("logs").join("openfoam-build.log"),
+        fluid.solid_dilatation(),
+    )
+    .map_err(|e| setup(e.to_string()))?;
     let mut env = vec![(
         crate::openfoam::ENV_FLUID_OUTPUT.to_string(),
         out_dir.display().to_string(),

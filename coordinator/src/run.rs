@@ -305,7 +305,7 @@ pub fn up(options: &UpOptions) -> Result<(RunSummary, PathBuf), UpError> {
             "checking the OpenFOAM adapter library (adapters/openfoam/build.sh, log {})",
             log.display()
         );
-        crate::openfoam::ensure_built(&foam.adapter, &log)?;
+        crate::openfoam::ensure_built(&foam.adapter, &log, foam.fluid.solid_dilatation())?;
     }
 
     let mut children: Vec<ChildProcess> = Vec::new();

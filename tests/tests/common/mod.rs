@@ -14,7 +14,10 @@ pub mod openfoam_support;
 pub fn openfoam_ready(what: &str) -> bool {
     static READY: OnceLock<Result<(), String>> = OnceLock::new();
     let ready = READY.get_or_init(|| {
-        openfoam_support::check_openfoam(&workspace().join("adapters/openfoam"), &["--if-stale"])
+        openfoam_support::check_openfoam(
+            &workspace().join("adapters/openfoam"),
+            &["--if-stale", "--solver"],
+        )
     });
     openfoam_support::ready_or_skip(ready, what)
 }
