@@ -109,17 +109,20 @@ fn check_openfoam(foam: &OpenFoamLaunch, case: &Path) -> Result<String, String> 
             lib.display()
         )
     };
-    let dilatation = foam
-        .fluid
-        .parameters
-        .iter()
-        .any(|(k, v)| k == "SOLID_DILATATION" && v == "yes");
-    let solver_state = if !dilatation {
+    // The solver of solid_dilatation: `up` builds it, unless
+    // TFSI_OPENFOAM_LIB_DIR names the user's own folder (then it must be
+    // there, beside the library, or the run cannot start).
+    let solver_state = if !foam.fluid.solid_dilatation() {
         String::new()
     } else {
         let solver = crate::openfoam::dilatation_solver_path();
         if solver.is_file() {
             format!(", solver (solid_dilatation) {}", solver.display())
+        } else if std::env::var_os("TFSI_OPENFOAM_LIB_DIR").is_some() {
+            return Err(format!(
+                "[fluid.overlap] solid_dilatation = true needs {}, which is missing (TFSI_OPENFOAM_LIB_DIR is set, so `up` will not build it; adapters/openfoam/build.sh does)",
+                solver.display()
+            ));
         } else {
             format!(
                 ", solver (solid_dilatation) {} not built yet (`up` builds it with adapters/openfoam/build.sh)",

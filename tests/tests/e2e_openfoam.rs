@@ -1017,9 +1017,10 @@ fn a_missing_adapter_library_is_one_error_naming_the_log() {
 }
 
 /// `solid_dilatation = true` needs tfsiBuoyantBoussinesqPimpleFoam beside
-/// the adapter library: with a library folder that has none, `check` says
-/// it is not built and `up` ends in one error naming the solver and
-/// build.sh, not in Debian's solver run silently without the source.
+/// the adapter library: with a library folder of the user's that has none
+/// (TFSI_OPENFOAM_LIB_DIR, nothing is built), `check` fails naming it and
+/// `up` ends in one error naming the solver and build.sh, not in Debian's
+/// solver run silently without the source.
 #[test]
 fn a_missing_dilatation_solver_is_one_error_naming_it() {
     if !openfoam_ready("OpenFOAM end-to-end test") {
@@ -1046,9 +1047,10 @@ fn a_missing_dilatation_solver_is_one_error_naming_it() {
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&check.stdout).to_string() + &stderr(&check);
-    assert!(check.status.success(), "{text}");
+    assert!(!check.status.success(), "{text}");
     assert!(
-        text.contains("tfsiBuoyantBoussinesqPimpleFoam not built yet"),
+        text.contains("tfsiBuoyantBoussinesqPimpleFoam, which is missing")
+            && text.contains("TFSI_OPENFOAM_LIB_DIR"),
         "{text}"
     );
     let out = Command::new(bin_dir().join("coordinator"))
@@ -1064,6 +1066,28 @@ fn a_missing_dilatation_solver_is_one_error_naming_it() {
         err.contains("tfsiBuoyantBoussinesqPimpleFoam")
             && err.contains("build.sh")
             && err.contains(&dir.join("run/logs/fluid.log").display().to_string()),
+        "{err}"
+    );
+}
+
+/// In a closed domain (Couette: periodic and walls, p_rgh needs a
+/// reference) an expanding solid's water has nowhere to go and the pressure
+/// equation with the overlap's source has no solution: the fvOption refuses
+/// `solid_dilatation = true` there in one error, before the first step.
+#[test]
+fn solid_dilatation_in_a_closed_channel_is_refused_with_the_reason() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
+        return;
+    }
+    let (out, run) = up(
+        "foam-closed-dilatation",
+        &(openfoam_case("couette") + "\n[fluid.overlap]\nsolid_dilatation = true\n"),
+    );
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("needs a boundary of fixed pressure")
+            && err.contains(&run.join("logs/fluid.log").display().to_string()),
         "{err}"
     );
 }

@@ -79,6 +79,34 @@ bool Foam::fv::tfsiPenalty::read(const dictionary& dict)
     }
     heatStorage_ = c.lookupOrDefault<Switch>("heatStorage", true);
     followSolidDilatation_ = c.lookupOrDefault<Switch>("solidDilatation", false);
+    if (followSolidDilatation_)
+    {
+        // Only our build of the solver reads the source; Debian's would
+        // run div U = 0 without a word.
+        const word app =
+            mesh_.time().controlDict().lookupOrDefault<word>("application", word::null);
+        if (app != "tfsiBuoyantBoussinesqPimpleFoam")
+        {
+            FatalIOErrorInFunction(c)
+                << "solidDilatation yes needs the application"
+                << " tfsiBuoyantBoussinesqPimpleFoam (adapters/openfoam/build.sh),"
+                << " the controlDict names '" << app << "'" << exit(FatalIOError);
+        }
+        // With no fixed pressure anywhere the solid's volume growth has
+        // nowhere to go: the pressure equation has no solution, and the
+        // reference cell would take it all.
+        if
+        (
+            mesh_.foundObject<volScalarField>("p_rgh")
+         && mesh_.lookupObject<volScalarField>("p_rgh").needReference()
+        )
+        {
+            FatalIOErrorInFunction(c)
+                << "solidDilatation yes needs a boundary of fixed pressure"
+                << " (an outlet) for the water an expanding solid displaces;"
+                << " this case's p_rgh has none" << exit(FatalIOError);
+        }
+    }
     Info<< "    tfsiPenalty: relaxation time " << relaxationTime_ << " s on "
         << fieldNames_ << ", viscous heating "
         << (viscousHeating_ ? "on" : "off") << ", heat storage in the overlap "
@@ -109,8 +137,8 @@ const Foam::tfsi::PenaltyData& checkedData(const Foam::fvMesh& mesh)
 
 void Foam::fv::tfsiPenalty::updateSolidDilatation(const volVectorField& U)
 {
-    // The discrete divergence of the solid velocity, face by face as
-    // fvc::flux(HbyA) sees it: where the penalty holds U = u_s, HbyA is u_s,
+    // The discrete divergence of the solid velocity, face by face like
+    // fvc::flux(HbyA): where the penalty holds U = u_s, HbyA is u_s,
     // so this source is what keeps the pressure equation from fighting the
     // penalty inside an expanding solid. A face between a covered and an
     // uncovered cell takes the covered cell's u_s (the solid's own velocity,

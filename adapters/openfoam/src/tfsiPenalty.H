@@ -26,14 +26,18 @@
         }
 
     solidDilatation yes keeps chi div u_s (1/s, the solid velocity's discrete
-    divergence, face by face as the pressure equation's flux of HbyA) in the
+    divergence, face by face like the pressure equation's flux of HbyA but
+    with the covered cell's u_s on a face to an uncovered one) in the
     registered field tfsiSolidDilatation, the overlap's volume source in the
     continuity equation of tfsiBuoyantBoussinesqPimpleFoam (build.sh): div U
     = chi div u_s, so that the water the penalty ties to an expanding solid
     may expand with it. With div U = 0 there the pressure equation fights the
     penalty, and on a grid fitted to the solid that pressure, ~ u_s L/eps,
     drives the water at the solid's faces (docs/theory.md, §3). The field exists
-    (zero) with the switch off, so the solver runs either way.
+    (zero) with the switch off, so the solver runs either way. With the
+    switch on, the controlDict must name tfsiBuoyantBoussinesqPimpleFoam and
+    p_rgh must have a fixed-pressure boundary (an outlet); the solver's
+    "time step continuity errors" then measure div(phi), i.e. the source.
 */
 #ifndef tfsiPenalty_H
 #define tfsiPenalty_H
