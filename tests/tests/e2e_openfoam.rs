@@ -829,7 +829,7 @@ fn outflow(record: &RunRecord, step: u64) -> f64 {
 
 /// `[fluid.overlap] solid_dilatation = true` (tfsiBuoyantBoussinesqPimpleFoam,
 /// div U = chi div u_s in the overlap) on the grid fitted to the rocks, in
-/// still water: the water leaves the closed channel's only open boundary at
+/// still water: the water leaves the channel's only open boundary (its outlet) at
 /// the rate the rocks' area grows (a conservation law: the water is
 /// incompressible, the rocks' expansion displaces it), and it moves at that
 /// displacement flow's scale Q/H. With div U = 0 (Debian's solver) the same
