@@ -5,6 +5,7 @@
 #include "fvcGrad.H"
 #include "volFields.H"
 #include "surfaceFields.H"
+#include "syncTools.H"
 #include "addToRunTimeSelectionTable.H"
 
 namespace Foam
@@ -175,41 +176,31 @@ void Foam::fv::tfsiPenalty::updateSolidDilatation(const volVectorField& U)
         }
     }
 
-    // Processor faces need the neighbour rank's chi and u_s.
-    volScalarField chi
-    (
-        IOobject("tfsiChi", mesh_.time().timeName(), mesh_),
-        mesh_, dimensionedScalar(dimless, Zero)
-    );
-    volVectorField us
-    (
-        IOobject("tfsiSolidVelocity", mesh_.time().timeName(), mesh_),
-        mesh_, dimensionedVector(dimVelocity, Zero)
-    );
-    chi.primitiveFieldRef() = d.chi;
-    us.primitiveFieldRef() = d.velocity;
-    chi.correctBoundaryConditions();
-    us.correctBoundaryConditions();
+    // Coupled (processor, cyclic) faces: the neighbour cell's chi and u_s,
+    // per boundary face, from OpenFOAM's own swap.
+    scalarField chiNbr;
+    vectorField usNbr;
+    syncTools::swapBoundaryCellList(mesh_, d.chi, chiNbr);
+    syncTools::swapBoundaryCellList(mesh_, d.velocity, usNbr);
 
     forAll(mesh_.boundary(), patchi)
     {
         const fvPatch& p = mesh_.boundary()[patchi];
         const labelUList& cells = p.faceCells();
         const vectorField& pSf = Sf.boundaryField()[patchi];
+        const label offset = p.start() - mesh_.nInternalFaces();
         if (p.coupled())
         {
             const scalarField& pw = w.boundaryField()[patchi];
-            const scalarField chin(chi.boundaryField()[patchi].patchNeighbourField());
-            const vectorField usn(us.boundaryField()[patchi].patchNeighbourField());
             forAll(cells, i)
             {
-                const label o = cells[i];
-                if (d.chi[o] > 0 || chin[i] > 0)
+                const label o = cells[i], b = offset + i;
+                if (d.chi[o] > 0 || chiNbr[b] > 0)
                 {
                     div[o] +=
                         faceVelocity
                         (
-                            pw[i], d.chi[o], d.velocity[o], chin[i], usn[i]
+                            pw[i], d.chi[o], d.velocity[o], chiNbr[b], usNbr[b]
                         ) & pSf[i];
                 }
             }
