@@ -29,7 +29,10 @@ lib="$lib_dir/libtfsiFoam.so"
 say() { echo "openfoam build: $*" >&2; }
 die() { echo "openfoam build: error: $*" >&2; exit 1; }
 
-if_stale=0; want_solver=1; solver_flag=0
+# --if-stale alone keeps the library current; the solver of solid_dilatation
+# only with --solver (so a failure there cannot stop the runs that do not
+# need it). A plain build.sh builds both.
+if_stale=0; solver_flag=0
 for arg in "$@"; do
     case "$arg" in
         --if-stale) if_stale=1 ;;
@@ -37,10 +40,8 @@ for arg in "$@"; do
         *) die "usage: build.sh [--if-stale [--solver]] (got '$*')" ;;
     esac
 done
-# --if-stale alone keeps the library current; the solver of solid_dilatation
-# only with --solver (so a failure there cannot stop the runs that do not
-# need it). A plain build.sh builds both.
-[ "$if_stale" = 1 ] && [ "$solver_flag" = 0 ] && want_solver=0
+want_solver=1
+[ "$if_stale" = 1 ] && want_solver=$solver_flag
 solver_name=tfsiBuoyantBoussinesqPimpleFoam
 solver_bin="$cache/bin/$solver_name"
 solver_version="$cache/bin/.$solver_name.openfoam-version"
