@@ -20,6 +20,21 @@
 //! ~1e-21 m/s) would otherwise be blown up to order one, and its noise would
 //! decide the fit and stall the other fields.
 //!
+//! The quasi-Newton and Aitken updates protect themselves
+//! ([`Accelerator::take_reset`] says what they did):
+//! - a quasi-Newton update that used columns of past steps and left a
+//!   residual [`REUSE_GROWTH`] times the one it started from drops those
+//!   columns (they no longer fit this step's map) and goes on with this
+//!   step's own;
+//! - an update that left a residual [`RESET_GROWTH`] times the one it
+//!   started from drops every column and relaxes from the step's best
+//!   iterate with the initial relaxation, once per step. Stiff steps'
+//!   first quasi-Newton updates can overshoot by a few hundred times and
+//!   recover (the penalised Couette plate: 530-fold), so the threshold is
+//!   well above that.
+//!
+//! Constant relaxation is taken as given.
+//!
 //! Secondary data ([`Accelerator::next_with_secondary`]; the solid's
 //! displacement, which places the transfer's geometry) takes no part in the
 //! relaxation factor, the fit or the convergence test, but is combined with the
@@ -105,6 +120,24 @@ impl AccelerationConfig {
     }
 }
 
+/// A quasi-Newton update with past steps' columns whose residual is this
+/// many times the one it started from (scaled norms) drops those columns.
+pub const REUSE_GROWTH: f64 = 10.0;
+
+/// An update whose residual is this many times the one it started from
+/// makes the next start again from the step's best iterate.
+pub const RESET_GROWTH: f64 = 1e4;
+
+/// The best iterate of a step so far (scaled), to fall back to.
+struct Best {
+    norm: f64,
+    y: Vec<f64>,
+    residual: Vec<f64>,
+    result: Vec<f64>,
+    secondary: Vec<f64>,
+    secondary_result: Vec<f64>,
+}
+
 /// One IQN column: differences of two successive iterations' scaled
 /// residuals, scaled sweep results and (unscaled) secondary sweep results.
 struct Column {
@@ -121,6 +154,19 @@ pub struct Accelerator {
     scale: Vec<f64>,
     /// Smallest RMS norm a field is scaled by ([`scale_floor`]).
     scale_floor: f64,
+    /// Per field, a physical scale the field is also floored at this step
+    /// ([`Accelerator::set_scale_floors`]).
+    field_floors: Vec<f64>,
+    best: Option<Best>,
+    /// The scaled residual norm the last update started from, if that
+    /// update was quasi-Newton (or Aitken's own factor).
+    accelerated_from: Option<f64>,
+    /// Whether the last quasi-Newton update used columns of past steps.
+    used_history: bool,
+    /// Whether this step already fell back to its best iterate.
+    reset_this_step: bool,
+    /// What the last update's safeguard did, for the log.
+    reset: Option<String>,
     /// Scaled residual, scaled sweep result and secondary sweep result of the
     /// previous iteration.
     previous: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
@@ -149,6 +195,12 @@ impl Accelerator {
             config,
             scale: vec![1.0; fields.len()],
             scale_floor: 0.0,
+            field_floors: vec![0.0; fields.len()],
+            best: None,
+            accelerated_from: None,
+            used_history: false,
+            reset_this_step: false,
+            reset: None,
             fields,
             previous: None,
             omega,
@@ -184,6 +236,37 @@ impl Accelerator {
         }
         self.columns.clear();
         self.previous = None;
+        self.best = None;
+        self.accelerated_from = None;
+        self.used_history = false;
+        self.reset_this_step = false;
+        self.field_floors.iter_mut().for_each(|f| *f = 0.0);
+    }
+
+    /// Begin the same time step again (another dt): its columns, and the
+    /// past steps' (of another dt), are dropped rather than kept.
+    pub fn restart_step(&mut self) {
+        self.columns.clear();
+        self.history.clear();
+        self.previous = None;
+        self.best = None;
+        self.accelerated_from = None;
+        self.used_history = false;
+        self.reset_this_step = false;
+        self.field_floors.iter_mut().for_each(|f| *f = 0.0);
+    }
+
+    /// Floor each field's scale at `floors` (RMS, field units) for this
+    /// step: the physical scale the convergence test measures it against.
+    /// Call before the step's first update.
+    pub fn set_scale_floors(&mut self, floors: &[f64]) {
+        assert_eq!(floors.len(), self.fields.len(), "one floor per field");
+        self.field_floors.copy_from_slice(floors);
+    }
+
+    /// What the safeguard did in the last update, if anything.
+    pub fn take_reset(&mut self) -> Option<String> {
+        self.reset.take()
     }
 
     /// Given the iterate `y` and the sweep result `g = G(y)`, return the next
@@ -221,6 +304,9 @@ impl Accelerator {
         let gs = self.scaled(g);
         let r: Vec<f64> = gs.iter().zip(&ys).map(|(a, b)| a - b).collect();
         let s_r: Vec<f64> = s_g.iter().zip(s).map(|(a, b)| a - b).collect();
+        if let Some(fallback) = self.safeguard(&ys, &r, &gs, s, s_g) {
+            return fallback;
+        }
         let (next_scaled, s_next) = match self.config.clone() {
             AccelerationConfig::Constant { relaxation } => {
                 self.omega = relaxation;
@@ -273,6 +359,82 @@ impl Accelerator {
         (self.unscaled(&next_scaled), s_next)
     }
 
+    /// Keep the best iterate of the step, and act on an update that raised
+    /// the residual (see the module's docs): drop past steps' columns, or
+    /// every column and relax from the best iterate instead (returned).
+    fn safeguard(
+        &mut self,
+        ys: &[f64],
+        r: &[f64],
+        gs: &[f64],
+        s: &[f64],
+        s_g: &[f64],
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
+        let omega0 = match self.config {
+            AccelerationConfig::Constant { .. } => return None,
+            AccelerationConfig::Aitken { initial_relaxation }
+            | AccelerationConfig::IqnIls {
+                initial_relaxation, ..
+            } => initial_relaxation,
+        };
+        let norm = dot(r, r).sqrt();
+        if self.best.as_ref().is_none_or(|b| norm < b.norm) {
+            self.best = Some(Best {
+                norm,
+                y: ys.to_vec(),
+                residual: r.to_vec(),
+                result: gs.to_vec(),
+                secondary: s.to_vec(),
+                secondary_result: s_g.to_vec(),
+            });
+        }
+        let growth = self
+            .accelerated_from
+            .take()
+            .map_or(0.0, |from| norm / from.max(f64::MIN_POSITIVE));
+        // The update about to be computed is accelerated unless it is the
+        // step's first (relaxation) one.
+        self.accelerated_from = self.previous.is_some().then_some(norm);
+        let method = match self.config {
+            AccelerationConfig::Aitken { .. } => "Aitken",
+            _ => "quasi-Newton",
+        };
+        if growth > RESET_GROWTH && !self.reset_this_step {
+            let dropped = self.columns.len() + self.history.iter().map(Vec::len).sum::<usize>();
+            self.columns.clear();
+            self.history.clear();
+            self.reset_this_step = true;
+            self.accelerated_from = None;
+            self.reset = Some(format!(
+                "the {method} update raised the residual {growth:.1e}-fold; dropped {dropped} columns, relaxing ({omega0}) from the step's best iterate"
+            ));
+            self.omega = omega0;
+            let best = self.best.as_ref().expect("set above");
+            let y = relax(&best.y, &best.residual, omega0);
+            let s_r: Vec<f64> = best
+                .secondary_result
+                .iter()
+                .zip(&best.secondary)
+                .map(|(a, b)| a - b)
+                .collect();
+            let s_next = relax(&best.secondary, &s_r, omega0);
+            self.previous = Some((
+                best.residual.clone(),
+                best.result.clone(),
+                best.secondary_result.clone(),
+            ));
+            return Some((self.unscaled(&y), s_next));
+        }
+        if growth > REUSE_GROWTH && self.used_history {
+            let dropped: usize = self.history.iter().map(Vec::len).sum();
+            self.history.clear();
+            self.reset = Some(format!(
+                "the quasi-Newton update raised the residual {growth:.1e}-fold; dropped the {dropped} columns of past steps"
+            ));
+        }
+        None
+    }
+
     /// y_{k+1} = G(y_k) + W alpha with alpha = argmin |V alpha + r_k|, the
     /// columns taken newest first and filtered by modified Gram-Schmidt; the
     /// secondary data s_g + W_s alpha alongside.
@@ -291,6 +453,7 @@ impl Accelerator {
             .collect();
         if all.is_empty() {
             self.last_columns_used = 0;
+            self.used_history = false;
             return None;
         }
         // Orthonormal Q and upper-triangular R of the kept columns of V.
@@ -325,6 +488,7 @@ impl Accelerator {
             kept.push(c);
         }
         self.last_columns_used = kept.len();
+        self.used_history = kept.iter().any(|&c| c >= self.columns.len());
         if kept.is_empty() {
             return None;
         }
@@ -353,11 +517,17 @@ impl Accelerator {
     }
 
     fn set_scale(&mut self, g: &[f64]) {
-        for (s, range) in self.scale.iter_mut().zip(&self.fields) {
+        for ((s, range), &floor) in self
+            .scale
+            .iter_mut()
+            .zip(&self.fields)
+            .zip(&self.field_floors)
+        {
             let part = &g[range.clone()];
             let norm = (dot(part, part) / part.len().max(1) as f64)
                 .sqrt()
                 .max(self.scale_floor);
+            let norm = norm.max(floor);
             *s = if norm > 0.0 { 1.0 / norm } else { 1.0 };
         }
     }
@@ -666,6 +836,43 @@ mod tests {
             }
             assert!(raw_off > 0.5, "{cfg:?}: the raw result was {raw_off:e} off");
         }
+    }
+
+    #[test]
+    fn columns_that_no_longer_fit_are_dropped_when_they_raise_the_residual() {
+        // Step 1 builds columns for G = A y + b; step 2's map is G = -A y + b,
+        // so the reused columns predict the wrong Jacobian.
+        let n = 16;
+        let (a, b) = problem(n, 0.9, 9);
+        let mut acc = Accelerator::new(
+            AccelerationConfig::IqnIls {
+                initial_relaxation: 0.5,
+                reuse_steps: 8,
+                filter: 1e-10,
+            },
+            vec![0..n],
+        );
+        let (k1, y1) = solve(&mut acc, &a, &b, &vec![0.0; n]);
+        assert!(k1 <= n + 2, "{k1}");
+        acc.start_step();
+        let flipped = -&a;
+        let mut y = y1;
+        let mut resets = 0;
+        let mut k2 = usize::MAX;
+        for k in 1..=200 {
+            let g = &flipped * DVector::from_column_slice(&y) + &b;
+            if (&g - DVector::from_column_slice(&y)).norm() < 1e-10 * g.norm() {
+                k2 = k;
+                break;
+            }
+            y = acc.next(&y, g.as_slice());
+            resets += acc.take_reset().is_some() as usize;
+        }
+        eprintln!("step 2 with misleading reused columns: {k2} sweeps, {resets} resets");
+        assert!(resets >= 1, "the safeguard never fired");
+        assert!(k2 <= 2 * n + 4, "{k2}");
+        let x = exact(&flipped, &b);
+        assert!((DVector::from_column_slice(&y) - &x).norm() < 1e-8 * x.norm());
     }
 
     #[test]

@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::acceleration::AccelerationConfig;
+use crate::coupling::UnconvergedPolicy;
 use crate::transfer::{FluidSpace, ForwardMode, HeatDistribution, TransferOptions};
 
 #[derive(Debug, Clone, Deserialize)]
@@ -38,6 +39,16 @@ pub struct RunConfig {
     /// Write participant VTU output every n-th step (the last is always written).
     #[serde(default = "one")]
     pub write_every: usize,
+    /// s: the smallest step `[coupling] on_unconverged = "reduce_dt"` may
+    /// take (default dt / 16).
+    #[serde(default)]
+    pub min_dt: Option<f64>,
+}
+
+impl RunConfig {
+    pub fn min_dt(&self) -> f64 {
+        self.min_dt.unwrap_or(self.dt / 16.0)
+    }
 }
 
 fn default_output() -> PathBuf {
@@ -108,6 +119,11 @@ pub struct CouplingConfig {
     pub min_solid_fraction: f64,
     #[serde(default)]
     pub order: SweepOrder,
+    /// A step not converged in `max_iterations`: `abort` (end the run,
+    /// non-zero), `accept` (go on, counted) or `reduce_dt` (solve it again
+    /// with dt halved, down to `[run] min_dt`).
+    #[serde(default)]
+    pub on_unconverged: UnconvergedPolicy,
 }
 
 fn default_max_iterations() -> usize {
@@ -136,6 +152,7 @@ impl Default for CouplingConfig {
             heat_distribution: HeatDistribution::default(),
             min_solid_fraction: 0.0,
             order: SweepOrder::default(),
+            on_unconverged: UnconvergedPolicy::default(),
         }
     }
 }
@@ -243,6 +260,14 @@ impl CaseConfig {
                 r.end_time
             ));
         }
+        if let Some(min_dt) = r.min_dt {
+            if !(min_dt > 0.0 && min_dt <= r.dt) {
+                return Err(format!(
+                    "`run.min_dt` must lie in (0, run.dt = {}], got {min_dt}",
+                    r.dt
+                ));
+            }
+        }
         let c = &self.coupling;
         if c.max_iterations == 0 {
             return Err("`coupling.max_iterations` must be at least 1".into());
@@ -309,9 +334,11 @@ impl CaseConfig {
             .unwrap_or("builtin")
     }
 
-    /// Number of time steps to reach `end_time`.
+    /// Number of time steps of `[run] dt` to reach `end_time` (the last one
+    /// cut to land on it).
     pub fn n_steps(&self) -> usize {
-        (self.run.end_time / self.run.dt - 1e-9).ceil().max(1.0) as usize
+        crate::coupling::Schedule::new(self.run.end_time, self.run.dt, self.run.min_dt())
+            .nominal_steps()
     }
 }
 

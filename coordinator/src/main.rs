@@ -81,6 +81,9 @@ fn main() -> ExitCode {
         .without_time()
         .init();
     let cli = Cli::parse();
+    // Exit status 3: the run finished, but steps were accepted unconverged
+    // (`on_unconverged = "accept"`), so its numbers need reading with care.
+    let mut accepted_unconverged = false;
     let result: Result<(), String> = match cli.command {
         Command::Up {
             config,
@@ -92,16 +95,37 @@ fn main() -> ExitCode {
             quiet,
         })
         .map(|(s, dir)| {
+            let mut notes = Vec::new();
+            if s.unconverged_steps > 0 {
+                notes.push(format!("{} accepted unconverged", s.unconverged_steps));
+            }
+            if s.uncertain_steps > 0 {
+                notes.push(format!(
+                    "{} converged with a contraction that leaves the error uncertain",
+                    s.uncertain_steps
+                ));
+            }
+            if s.retried_attempts > 0 {
+                notes.push(format!(
+                    "{} attempts repeated with a smaller dt",
+                    s.retried_attempts
+                ));
+            }
             eprintln!(
-                "coordinator: {} steps, {} coupling iterations ({} steps not converged) in {:.3} s (participants' solves {:.3} s, commits {:.3} s); output in {}",
+                "coordinator: {} steps, {} coupling iterations ({}) in {:.3} s (participants' solves {:.3} s, commits {:.3} s); output in {}",
                 s.steps,
                 s.iterations,
-                s.unconverged_steps,
+                if notes.is_empty() {
+                    "every step converged".to_string()
+                } else {
+                    notes.join(", ")
+                },
                 s.loop_seconds,
                 s.participant_seconds,
                 s.commit_seconds,
                 dir.display()
             );
+            accepted_unconverged = s.unconverged_steps > 0;
         })
         .map_err(|e| e.to_string()),
         Command::Check { config } => tfsi_coordinator::check::check(&config).map(|report| {
@@ -126,6 +150,7 @@ fn main() -> ExitCode {
         ),
     };
     match result {
+        Ok(()) if accepted_unconverged => ExitCode::from(3),
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("coordinator: error: {e}");

@@ -747,6 +747,7 @@ parameters = { NX = 4, LX = 0.1, VISCOUS_HEATING = false, T_WALL = "273" }
             end_time: 1.0,
             output: dest.clone(),
             write_every: 1,
+            min_dt: None,
         };
         f.prepare_case(&adapter(), &dest, &run, 1e-3, &dest.with_extension("log"))
             .unwrap();

@@ -595,7 +595,9 @@ fn drive(
     let settings = CouplingSettings {
         dim: solid_mesh.dim,
         dt: cfg.run.dt,
-        n_steps: cfg.n_steps(),
+        end_time: cfg.run.end_time,
+        min_dt: cfg.run.min_dt(),
+        on_unconverged: cfg.coupling.on_unconverged,
         max_iterations: cfg.coupling.max_iterations,
         tolerance: cfg.coupling.tolerance,
         absolute_tolerance: cfg.coupling.absolute_tolerance,
@@ -605,7 +607,7 @@ fn drive(
         fluid_specific_heat,
         heat_distribution: cfg.coupling.heat_distribution,
     };
-    let bar = progress_bar(settings.n_steps, quiet);
+    let bar = progress_bar(settings.nominal_steps(), quiet);
     let mut coupling = Coupling {
         settings,
         transfer,
@@ -616,16 +618,18 @@ fn drive(
     };
     let result = coupling.run(initial, |p: &Progress| {
         let line = format!(
-            "step {}/{}  t = {:.4e} s  {} it{}  residual {:.2e}",
+            "step {}/{}  t = {:.4e} s  dt = {:.3e} s  {} it{}  residual {:.2e}",
             p.step,
             p.n_steps,
             p.time,
+            p.dt,
             p.iterations,
             if p.converged { "" } else { " (not converged)" },
             p.residual
         );
         match &bar {
             Some(b) => {
+                b.set_length(p.n_steps as u64);
                 b.set_position(p.step);
                 b.set_message(line);
             }

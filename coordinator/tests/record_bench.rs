@@ -18,6 +18,7 @@ fn iteration_record(step: u64, iteration: u64) -> IterationRecord {
             field: "velocity".into(),
             absolute: 1e-3,
             relative: 1e-5,
+            scale: 0.1,
         }],
         relaxation: 0.5,
         timings: BTreeMap::from([("fluid".into(), 1.0), ("solid".into(), 0.5)]),

@@ -150,10 +150,14 @@ fn steps_csv_numbers_read_back_exactly_and_stay_short() {
             field: "temperature".into(),
             absolute: awkward[0],
             relative: f64::NAN,
+            scale: 300.0,
         }],
         solid_force: vec![awkward[1], awkward[2]],
         solid_heat: awkward[3],
         timings: BTreeMap::new(),
+        dt: 0.25,
+        contraction: f64::NAN,
+        flags: vec!["unconverged".into(), "reduced_dt".into()],
     };
     csv.append(&step).unwrap();
     step.step = 1;

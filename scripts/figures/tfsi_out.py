@@ -54,6 +54,8 @@ def steps(run_dir):
         vals = [r[key] for r in rows]
         if key == "converged":
             cols[key] = np.array([v == "true" for v in vals])
+        elif key == "flags":
+            cols[key] = [v.split(";") if v else [] for v in vals]
         else:
             cols[key] = np.array([float(v) for v in vals])
     return cols

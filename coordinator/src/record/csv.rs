@@ -29,7 +29,9 @@ impl std::fmt::Display for Num {
 ///
 /// Columns: `time,step,iterations,converged`, then per residual field
 /// `residual_<field>_abs,residual_<field>_rel`, then `force_x,force_y`
-/// (`,force_z` in 3D), then `heat_rate`. The residual fields and force
+/// (`,force_z` in 3D), then `heat_rate`, `dt`, `contraction` (the
+/// estimated contraction rate per iteration) and `flags` (`;`-separated,
+/// see [`StepRecord::flags`]). The residual fields and force
 /// components are those of the first row; later rows must match. Numbers
 /// are written in the shortest form that reads back to the same `f64`;
 /// `converged` is `true` or `false`.
@@ -90,7 +92,7 @@ impl StepsCsv {
                 for c in ["x", "y", "z"].iter().take(step.solid_force.len()) {
                     let _ = write!(self.line, ",force_{c}");
                 }
-                self.line.push_str(",heat_rate\n");
+                self.line.push_str(",heat_rate,dt,contraction,flags\n");
                 self.columns = Some((fields, step.solid_force.len()));
             }
             Some((known, n_force)) => {
@@ -123,7 +125,14 @@ impl StepsCsv {
         for &f in &step.solid_force {
             let _ = write!(self.line, ",{}", Num(f));
         }
-        let _ = writeln!(self.line, ",{}", Num(step.solid_heat));
+        let _ = writeln!(
+            self.line,
+            ",{},{},{},{}",
+            Num(step.solid_heat),
+            Num(step.dt),
+            Num(step.contraction),
+            step.flags.join(";")
+        );
         // One write per row, straight to the file: a crash keeps whole rows.
         self.file
             .write_all(self.line.as_bytes())

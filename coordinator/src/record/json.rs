@@ -13,9 +13,18 @@ pub struct FieldResidual {
     /// `‖y^{l+1} − y^l‖` in the field's units.
     #[serde(with = "number_or_null")]
     pub absolute: f64,
-    /// The absolute residual over `‖y^{l+1}‖` (dimensionless).
+    /// The absolute residual over the field's scale (dimensionless).
     #[serde(with = "number_or_null")]
     pub relative: f64,
+    /// What `relative` is measured against, in the field's units: the
+    /// larger of `‖y^{l+1}‖` and the field's physical scale (the fluid's
+    /// largest speed for a velocity). NaN in records that predate it.
+    #[serde(with = "number_or_null", default = "nan")]
+    pub scale: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// One coupling iteration, as recorded on `/tfsi/iteration`.
@@ -63,6 +72,19 @@ pub struct StepRecord {
     /// Wall-clock seconds per phase over the whole step.
     #[serde(with = "map_number_or_null")]
     pub timings: BTreeMap<String, f64>,
+    /// The step's size, s (NaN in records that predate it).
+    #[serde(with = "number_or_null", default = "nan")]
+    pub dt: f64,
+    /// Estimated contraction rate of the fixed point per iteration over the
+    /// step's last iterations (NaN when there were fewer than two).
+    #[serde(with = "number_or_null", default = "nan")]
+    pub contraction: f64,
+    /// What this step's numbers should be read with: `unconverged` (accepted
+    /// at `max_iterations`), `uncertain` (converged, but the contraction
+    /// rate says the error may exceed the residual), `reduced_dt` (taken at
+    /// a smaller dt after an unconverged attempt).
+    #[serde(default)]
+    pub flags: Vec<String>,
 }
 
 /// JSON schema of [`IterationRecord`] (schema name `tfsi.IterationRecord`).
@@ -83,8 +105,9 @@ pub const ITERATION_SCHEMA: &str = r#"{
         "required": ["field", "absolute", "relative"],
         "properties": {
           "field": {"type": "string"},
-          "absolute": {"type": ["number", "null"], "description": "norm of the change, field units"},
-          "relative": {"type": ["number", "null"], "description": "change over the new value's norm"}
+          "absolute": {"type": ["number", "null"], "description": "RMS of the change, field units"},
+          "relative": {"type": ["number", "null"], "description": "change over the field's scale"},
+          "scale": {"type": ["number", "null"], "description": "larger of the new value's RMS and the field's physical scale, field units"}
         }
       }
     },
@@ -118,7 +141,8 @@ pub const STEP_SCHEMA: &str = r#"{
         "properties": {
           "field": {"type": "string"},
           "absolute": {"type": ["number", "null"]},
-          "relative": {"type": ["number", "null"]}
+          "relative": {"type": ["number", "null"]},
+          "scale": {"type": ["number", "null"]}
         }
       }
     },
@@ -132,7 +156,10 @@ pub const STEP_SCHEMA: &str = r#"{
       "type": "object",
       "description": "wall-clock seconds per phase",
       "additionalProperties": {"type": ["number", "null"]}
-    }
+    },
+    "dt": {"type": ["number", "null"], "description": "step size, s"},
+    "contraction": {"type": ["number", "null"], "description": "estimated contraction rate per iteration"},
+    "flags": {"type": "array", "items": {"type": "string"}, "description": "unconverged, uncertain, reduced_dt"}
   }
 }"#;
 

@@ -154,6 +154,7 @@ pub fn write_run(dir: &Path, stop_after: Option<usize>) -> (Run, Option<Recorder
                         field: "displacement".to_string(),
                         absolute: r * 3.7e-6,
                         relative: r,
+                        scale: 3.7e-6,
                     },
                     FieldResidual {
                         field: "temperature".to_string(),
@@ -164,6 +165,7 @@ pub fn write_run(dir: &Path, stop_after: Option<usize>) -> (Run, Option<Recorder
                         } else {
                             r / 7.0
                         },
+                        scale: 283.0,
                     },
                 ],
                 relaxation: 0.5 + 0.1 * it as f64,
@@ -184,6 +186,13 @@ pub fn write_run(dir: &Path, stop_after: Option<usize>) -> (Run, Option<Recorder
             solid_force: vec![-1.5e3 * (step + 1) as f64, 0.1 / 3.0],
             solid_heat: 42.0 + step as f64 / 7.0,
             timings: step_timings,
+            dt: 0.1,
+            contraction: 0.25 + step as f64 / 8.0,
+            flags: if last.converged {
+                Vec::new()
+            } else {
+                vec!["unconverged".into()]
+            },
         };
         rec.step(&step_record).unwrap();
         csv.append(&step_record).unwrap();
