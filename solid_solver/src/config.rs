@@ -104,11 +104,16 @@ impl Default for TimeConfig {
     }
 }
 
-/// Prescribed values on one boundary; any subset of the components.
+/// Prescribed values on one boundary or at one node; any subset of the
+/// components.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DirichletBc {
-    pub boundary: String,
+    /// Where: every node of a named boundary, or
+    pub boundary: Option<String>,
+    /// the mesh node at this position (m; one coordinate per dimension):
+    /// a corner pin is the usual way to remove rigid motion.
+    pub point: Option<Vec<f64>>,
     /// Displacement components (m).
     pub x: Option<Expr>,
     pub y: Option<Expr>,
@@ -248,6 +253,28 @@ impl SolidConfig {
                 "Newmark parameters need beta > 0 and gamma >= 1/2 (got beta {}, gamma {})",
                 t.newmark_beta, t.newmark_gamma
             )));
+        }
+        for (k, bc) in self.dirichlet.iter().enumerate() {
+            match (&bc.boundary, &bc.point) {
+                (Some(_), Some(_)) => {
+                    return Err(SolidError::Config(format!(
+                        "`dirichlet[{k}]` gives both `boundary` and `point`; an entry holds one \
+                         boundary or one node: split it in two"
+                    )))
+                }
+                (None, None) => {
+                    return Err(SolidError::Config(format!(
+                        "`dirichlet[{k}]` needs `boundary = \"name\"` or `point = [x, y]` \
+                         (`[x, y, z]` in 3D)"
+                    )))
+                }
+                (None, Some(p)) if !p.iter().all(|v| v.is_finite()) => {
+                    return Err(SolidError::Config(format!(
+                        "`dirichlet[{k}].point` must be finite, got {p:?}"
+                    )))
+                }
+                _ => {}
+            }
         }
         if let Some(o) = &self.overlap {
             for (key, v) in [

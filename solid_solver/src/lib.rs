@@ -12,6 +12,7 @@ pub mod output;
 pub mod participant;
 pub mod solver;
 pub mod standalone;
+pub mod wellposed;
 
 pub use config::{HeatCapacity, SolidConfig};
 pub use solver::{ExternalLoads, SolidSolver, State, StepFactorization};

@@ -25,7 +25,7 @@ use tfsi_mesh::{CellKind, Expr, Mesh};
 
 use crate::config::{Analysis, SolidConfig};
 use crate::model::{body_force_vector, boundary_vector, Coefficients, Operators};
-use crate::SolidError;
+use crate::{wellposed, SolidError};
 
 /// Loads from outside the solid's own config: the fluid's reaction force
 /// (N, per displacement dof) and heat rate (W, per node).
@@ -113,10 +113,19 @@ impl SolidSolver {
 
         // Dirichlet data; a dof named twice takes the later value.
         let mut fixed: Vec<(usize, usize, Expr)> = Vec::new();
+        let mut held: Vec<(usize, wellposed::Fixed)> = Vec::new();
         for (k, bc) in config.dirichlet.iter().enumerate() {
-            let nodes = mesh
-                .boundary_nodes(&bc.boundary)
-                .map_err(|e| SolidError::Config(format!("`dirichlet[{k}].boundary`: {e}")))?;
+            let nodes = match (&bc.boundary, &bc.point) {
+                (Some(name), _) => mesh
+                    .boundary_nodes(name)
+                    .map_err(|e| SolidError::Config(format!("`dirichlet[{k}].boundary`: {e}")))?,
+                (None, Some(point)) => vec![wellposed::point_node(
+                    &mesh,
+                    &format!("dirichlet[{k}].point"),
+                    point,
+                )?],
+                (None, None) => unreachable!("validated: a boundary or a point"),
+            };
             let comps = [(0, &bc.x), (1, &bc.y), (2, &bc.z)];
             for (a, value) in comps {
                 if let Some(e) = value {
@@ -126,12 +135,19 @@ impl SolidSolver {
                         )));
                     }
                     fixed.extend(nodes.iter().map(|&p| (p * dim + a, p, e.clone())));
+                    held.extend(
+                        nodes
+                            .iter()
+                            .map(|&p| (p, wellposed::Fixed::Displacement(a))),
+                    );
                 }
             }
             if let Some(e) = &bc.temperature {
                 fixed.extend(nodes.iter().map(|&p| (dim * n + p, p, e.clone())));
+                held.extend(nodes.iter().map(|&p| (p, wellposed::Fixed::Temperature)));
             }
         }
+        wellposed::check(&mesh, config.time.analysis, &held)?;
         let partition = DofPartition::new(
             (dim + 1) * n,
             &fixed.iter().map(|f| f.0).collect::<Vec<_>>(),
