@@ -28,7 +28,7 @@ use std::time::Instant;
 use serde::Deserialize;
 use tfsi_mesh::io::PvdWriter;
 
-use crate::config::{FluidConfig, ObstacleConfig};
+use crate::config::{FluidConfig, ObstacleConfig, Scheme};
 use crate::obstacle::{obstacle_penalty, region_weights};
 use crate::{FluidError, FluidSolver, PenaltyData};
 
@@ -103,6 +103,66 @@ impl RunConfig {
     }
 }
 
+/// How the set-up fixes the levels its equations leave open, for `check`'s
+/// summary; or the refusal of one that leaves a level free.
+///
+/// The pressure of a closed domain (no outflow boundary) is fixed by the
+/// solver itself (one node, then reported with zero mean). A steady energy
+/// equation has no storage, so without a prescribed temperature somewhere
+/// its matrix takes constants to zero: a standalone run needs a temperature
+/// boundary or an obstacle with a temperature. In a coupled run
+/// (`coupled`) the solid's thermal penalty holds the temperature where it
+/// overlaps the grid, so nothing is missing there.
+pub fn levels(
+    cfg: &RunConfig,
+    solver: &FluidSolver,
+    coupled: bool,
+) -> Result<Vec<&'static str>, String> {
+    let mut notes = vec![if solver.pins_pressure() {
+        "pressure: fixed by its mean, no outflow boundary"
+    } else {
+        "pressure: level set by the outflow boundary"
+    }];
+    if cfg.fluid.time.scheme == Scheme::Steady && !solver.prescribes_temperature() {
+        let obstacle = cfg
+            .obstacle
+            .as_ref()
+            .is_some_and(|o| o.temperature.is_some());
+        if coupled {
+            notes.push("temperature: steady, held by the solid's thermal penalty where it overlaps (no temperature boundary)");
+        } else if obstacle {
+            notes.push("temperature: steady, held by the obstacle's thermal penalty (no temperature boundary)");
+        } else {
+            return Err(
+                "the steady energy equation (`fluid.time.scheme = \"steady\"`) has no temperature \
+                 condition, so its temperature is fixed only up to a constant: add `temperature = \
+                 ...` to a `[fluid.boundary.<name>]`, give the `[obstacle]` a `temperature`, or \
+                 choose `scheme = \"euler\"` or `\"bdf2\"`, whose heat storage holds it"
+                    .into(),
+            );
+        }
+    }
+    Ok(notes)
+}
+
+/// `tfsi-fluid check`: read the config, build the mesh and the solver and
+/// refuse a singular set-up ([`levels`]; `coupled`: as the participant of a
+/// coupled run). Returns a one-line summary.
+pub fn check_file(path: &Path, coupled: bool) -> Result<String, FluidError> {
+    let cfg = RunConfig::from_file(path)?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mesh = cfg.mesh.load(base)?;
+    let solver = FluidSolver::new(cfg.fluid.clone(), &mesh)?;
+    let notes = levels(&cfg, &solver, coupled)
+        .map_err(|e| FluidError::Config(format!("{}: {e}", path.display())))?;
+    Ok(format!(
+        "{} nodes, {} momentum unknowns; {}",
+        solver.n_nodes(),
+        solver.n_momentum_unknowns(),
+        notes.join("; ")
+    ))
+}
+
 /// What a finished run did.
 #[derive(Debug, Clone)]
 pub struct RunSummary {
@@ -125,6 +185,8 @@ pub fn run_file(path: &Path, output: Option<&Path>) -> Result<RunSummary, FluidE
     let base = path.parent().unwrap_or(Path::new("."));
     let mesh = cfg.mesh.load(base)?;
     let mut solver = FluidSolver::new(cfg.fluid.clone(), &mesh)?;
+    levels(&cfg, &solver, false)
+        .map_err(|e| FluidError::Config(format!("{}: {e}", path.display())))?;
     solver.set_time(cfg.run.start_time);
     tracing::info!(
         "fluid: {} cells, {} velocity/temperature nodes, {} momentum unknowns",

@@ -498,6 +498,17 @@ impl FluidSolver {
         &self.space
     }
 
+    /// Whether no outflow boundary sets the pressure's level: the pressure
+    /// is then fixed at one node and reported with zero mean.
+    pub fn pins_pressure(&self) -> bool {
+        self.pin_pressure
+    }
+
+    /// Whether a boundary condition prescribes the temperature somewhere.
+    pub fn prescribes_temperature(&self) -> bool {
+        self.temperature_prescribed.iter().any(|&p| p)
+    }
+
     pub fn config(&self) -> &FluidConfig {
         &self.config
     }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use common::*;
 use tfsi_fluid::config::ObstacleShape;
 use tfsi_fluid::obstacle::{obstacle_penalty, region_weights};
-use tfsi_fluid::run::run_file;
+use tfsi_fluid::run::{check_file, run_file};
 use tfsi_fluid::{FluidError, PenaltyData};
 use tfsi_mesh::Expr;
 
@@ -66,6 +66,19 @@ fn run_case(name: &str, text: &str) -> (PathBuf, Result<tfsi_fluid::run::RunSumm
         .join()
         .unwrap();
     (dir, r)
+}
+
+/// `check_file` on a case, on a big-stack thread as [`run_case`].
+fn check_case(name: &str, text: &str, coupled: bool) -> Result<String, FluidError> {
+    let dir = temp_dir(name);
+    let path = dir.join("fluid.toml");
+    std::fs::write(&path, text).unwrap();
+    std::thread::Builder::new()
+        .stack_size(8 << 20)
+        .spawn(move || check_file(&path, coupled))
+        .unwrap()
+        .join()
+        .unwrap()
 }
 
 fn pvd_entries(dir: &std::path::Path) -> usize {
@@ -389,4 +402,88 @@ fn benchmark_4_flow_alone_case_is_valid_and_covers_the_rocks() {
     let rocks = 2.0 * 0.1 + 2.0 * 0.08;
     eprintln!("flow_alone.toml: rock weights {area:.6} m^2, area {rocks} m^2");
     assert!((area - rocks).abs() < 5e-3 * rocks, "{area} vs {rocks}");
+}
+
+/// A closed, steady box: no outflow, so the solver fixes the pressure by
+/// its mean; heat enters through the left wall and nothing prescribes a
+/// temperature.
+const CLOSED_STEADY: &str = r#"
+[run]
+dt = 1.0
+end_time = 1.0
+output = "out"
+
+[mesh]
+generator = "rectangle"
+lower = [0.0, 0.0]
+upper = [1.0, 1.0]
+cells = [4, 4]
+shape = "quad"
+
+[fluid.material]
+density = 1.0
+viscosity = 0.01
+specific_heat = 1.0
+conductivity = 0.01
+
+[fluid.time]
+scheme = "steady"
+
+[fluid.boundary.top]
+velocity = [1, 0]
+
+[fluid.boundary.left]
+heat_flux = 1
+"#;
+
+#[test]
+fn a_steady_energy_equation_without_a_temperature_condition_is_refused_standalone() {
+    let (_, r) = run_case("steady-no-temperature", CLOSED_STEADY);
+    let msg = r.unwrap_err().to_string();
+    assert!(
+        msg.contains("steady energy equation")
+            && msg.contains("no temperature condition")
+            && msg.contains("`temperature = ...`")
+            && msg.contains("[fluid.boundary.<name>]"),
+        "{msg}"
+    );
+    let checked = check_case("steady-no-temperature-check", CLOSED_STEADY, false)
+        .unwrap_err()
+        .to_string();
+    let after_path = |m: &str| m.split_once("fluid.toml: ").unwrap().1.to_string();
+    assert_eq!(after_path(&checked), after_path(&msg));
+    // Coupled, the solid's penalty holds it where it overlaps.
+    let summary = check_case("steady-coupled", CLOSED_STEADY, true).unwrap();
+    assert!(
+        summary.contains("held by the solid's thermal penalty"),
+        "{summary}"
+    );
+    // So does an obstacle with a temperature, or a temperature boundary.
+    let obstacle = format!(
+        "{CLOSED_STEADY}\n[obstacle]\nshape = \"box\"\nlower = [0.4, 0.4]\nupper = [0.6, 0.6]\ntemperature = 300\n"
+    );
+    let summary = check_case("steady-obstacle", &obstacle, false).unwrap();
+    assert!(summary.contains("held by the obstacle's"), "{summary}");
+    let wall = CLOSED_STEADY.replace("heat_flux = 1", "temperature = 300");
+    let summary = check_case("steady-wall", &wall, false).unwrap();
+    assert!(!summary.contains("temperature:"), "{summary}");
+    // Storage holds a transient one.
+    let euler = CLOSED_STEADY.replace("scheme = \"steady\"", "scheme = \"euler\"");
+    check_case("euler", &euler, false).unwrap();
+}
+
+#[test]
+fn check_says_how_the_pressure_is_fixed() {
+    let wall = CLOSED_STEADY.replace("heat_flux = 1", "temperature = 300");
+    let summary = check_case("closed", &wall, false).unwrap();
+    assert!(
+        summary.contains("pressure: fixed by its mean, no outflow boundary"),
+        "{summary}"
+    );
+    let open = CASE.replace("INFLOW", "1");
+    let summary = check_case("open", &open, false).unwrap();
+    assert!(
+        summary.contains("pressure: level set by the outflow boundary"),
+        "{summary}"
+    );
 }

@@ -2,15 +2,14 @@
 //!
 //! ```text
 //! tfsi-fluid run fluid.toml [--output DIR]   march the case, write DIR/fluid.pvd
-//! tfsi-fluid check fluid.toml                parse and validate, build the mesh and solver
+//! tfsi-fluid check fluid.toml [--coupled]    parse and validate, build the mesh and solver
 //! ```
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use tfsi_fluid::run::{run_file, RunConfig};
-use tfsi_fluid::FluidSolver;
+use tfsi_fluid::run::{check_file, run_file};
 
 #[derive(Parser)]
 #[command(
@@ -34,7 +33,15 @@ enum Command {
         output: Option<PathBuf>,
     },
     /// Validate a case without running it.
-    Check { config: PathBuf },
+    Check {
+        config: PathBuf,
+        /// Check it as the participant of a coupled run (what `coordinator
+        /// check` asks): the solid's penalty then holds the temperature
+        /// where it overlaps, so a steady energy equation needs no
+        /// temperature boundary.
+        #[arg(long)]
+        coupled: bool,
+    },
     /// Take part in a coupled run (started by `coordinator up`; reads
     /// TFSI_ZENOH_CONNECT, TFSI_RUN and TFSI_PARTICIPANT from the environment).
     Participant {
@@ -60,17 +67,8 @@ fn main() -> ExitCode {
                 s.pvd.display()
             );
         }),
-        Command::Check { config } => RunConfig::from_file(&config).and_then(|cfg| {
-            let base = config.parent().unwrap_or(std::path::Path::new("."));
-            let mesh = cfg.mesh.load(base)?;
-            let solver = FluidSolver::new(cfg.fluid, &mesh)?;
-            eprintln!(
-                "tfsi-fluid: {} is valid ({} nodes, {} momentum unknowns)",
-                config.display(),
-                solver.n_nodes(),
-                solver.n_momentum_unknowns()
-            );
-            Ok(())
+        Command::Check { config, coupled } => check_file(&config, coupled).map(|summary| {
+            eprintln!("tfsi-fluid: {} is valid ({summary})", config.display());
         }),
         Command::Participant { config, output } => {
             return match participant(&config, &output) {
