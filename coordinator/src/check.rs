@@ -1,7 +1,8 @@
 //! `coordinator check`: validate a case without running it. The
 //! coordinator's own sections are checked here; `[solid]` and `[fluid]` are
 //! checked by the participants' own `check` commands on the configs `up`
-//! would write, so the messages are theirs (key names and all).
+//! would write, so the messages are theirs (key names and all): among them
+//! the refusals of set-ups whose linear systems are singular.
 
 use std::path::Path;
 use std::process::Command;
@@ -20,15 +21,24 @@ pub fn check(config: &Path) -> Result<String, String> {
             prepared.config.run.dt,
             prepared.config.fluid_backend()
         )];
-        let mut participants = vec![("[solid]", "tfsi-solid", &prepared.solid_config)];
+        // The fluid is checked as a participant: the solid's penalty holds
+        // its temperature where they overlap, which a standalone check of
+        // a steady energy equation without a temperature boundary refuses.
+        let mut participants = vec![("[solid]", "tfsi-solid", &prepared.solid_config, None)];
         match &prepared.openfoam {
-            None => participants.push(("[fluid]", "tfsi-fluid", &prepared.fluid_config)),
+            None => participants.push((
+                "[fluid]",
+                "tfsi-fluid",
+                &prepared.fluid_config,
+                Some("--coupled"),
+            )),
             Some(foam) => report.push(check_openfoam(foam, &prepared.fluid_config)?),
         }
-        for (section, program, file) in participants {
+        for (section, program, file, flag) in participants {
             let exe = find_executable(program).map_err(|e| e.to_string())?;
             let out = Command::new(&exe)
                 .arg("check")
+                .args(flag)
                 .arg(file)
                 .output()
                 .map_err(|e| format!("cannot run {}: {e}", exe.display()))?;
