@@ -1,5 +1,6 @@
 //! The intersection kernel: for every solid cell, the fluid cells its box
-//! meets, their exact intersection, and quadrature of w_i v_j on the pieces.
+//! meets, their exact intersection ([`Clipper`], shared with the overlap
+//! quadrature), and quadrature of w_i v_j on the pieces.
 
 use std::time::Instant;
 
@@ -25,13 +26,107 @@ pub(crate) struct Assembled {
 /// quadrature and would only add structurally-zero entries.
 const SLIVER: f64 = 1e-14;
 
-struct Scratch {
+/// The exact intersection of one solid cell with one fluid cell: a convex
+/// polygon (2D) or the faces of a convex polyhedron (3D).
+pub(crate) enum Intersection<'a> {
+    Polygon(&'a [Point2]),
+    Polyhedron(&'a Faces),
+}
+
+impl Intersection<'_> {
+    /// Call `f(x, weight)` at the points of `rule` mapped onto each triangle
+    /// (a fan from the polygon's first vertex) or tetrahedron of the
+    /// intersection; returns the number of simplices.
+    pub fn integrate(&self, rule: &SimplexRule, mut f: impl FnMut([f64; 3], f64)) -> usize {
+        match self {
+            Intersection::Polygon(poly) => {
+                let p0 = [poly[0][0], poly[0][1], 0.0];
+                for i in 1..poly.len() - 1 {
+                    let t = [
+                        p0,
+                        [poly[i][0], poly[i][1], 0.0],
+                        [poly[i + 1][0], poly[i + 1][1], 0.0],
+                    ];
+                    rule.on_triangle(t, &mut f);
+                }
+                poly.len() - 2
+            }
+            Intersection::Polyhedron(faces) => {
+                let mut pieces = 0;
+                faces.for_each_tetrahedron(|t| {
+                    rule.on_tetrahedron(t, &mut f);
+                    pieces += 1;
+                });
+                pieces
+            }
+        }
+    }
+}
+
+/// Storage for clipping one solid cell against the fluid cells its box
+/// meets, reused from cell to cell.
+#[derive(Default)]
+pub(crate) struct Clipper {
     candidates: Vec<usize>,
     poly: Vec<Point2>,
     poly_tmp: Vec<Point2>,
     faces: Faces,
     faces_tmp: Faces,
     cap: Vec<[f64; 3]>,
+}
+
+impl Clipper {
+    /// Call `visit(f, intersection)` for every fluid cell `f` whose
+    /// intersection with solid cell `s` is more than a sliver (in the
+    /// order the box tree returns the candidates). Returns the number of
+    /// candidate pairs, or the first error of `visit`.
+    pub fn for_each_intersection<E>(
+        &mut self,
+        fluid: &CellSet,
+        tree: &BoxTree,
+        solid: &CellSet,
+        s: usize,
+        mut visit: impl FnMut(usize, &Intersection<'_>) -> Result<(), E>,
+    ) -> Result<usize, E> {
+        let Clipper {
+            candidates,
+            poly,
+            poly_tmp,
+            faces,
+            faces_tmp,
+            cap,
+        } = self;
+        candidates.clear();
+        tree.query(&solid.boxes[s], &fluid.boxes, candidates);
+        for &f in candidates.iter() {
+            let small = SLIVER * fluid.measure[f].min(solid.measure[s]);
+            if fluid.dim == 2 {
+                let area = clip_convex_polygon(solid.polygon(s), fluid.polygon(f), poly, poly_tmp);
+                if area.is_nan() || area <= small {
+                    continue;
+                }
+                visit(f, &Intersection::Polygon(poly))?;
+            } else {
+                let (sb, fb) = (&solid.boxes[s], &fluid.boxes[f]);
+                let tol = clip_tolerance(
+                    sb.extent().max(fb.extent()),
+                    sb.magnitude().max(fb.magnitude()),
+                );
+                solid
+                    .faces(s)
+                    .clip_by_planes(fluid.planes(f), tol, faces, faces_tmp, cap);
+                if faces.is_empty() || faces.volume().is_nan() || faces.volume() <= small {
+                    continue;
+                }
+                visit(f, &Intersection::Polyhedron(faces))?;
+            }
+        }
+        Ok(candidates.len())
+    }
+}
+
+struct Scratch {
+    clip: Clipper,
     wf: Vec<f64>,
     ws: Vec<f64>,
     grad: Vec<[f64; 3]>,
@@ -79,12 +174,7 @@ pub(crate) fn assemble(
         stats: AssemblyStats::default(),
         error: None,
         s: Scratch {
-            candidates: Vec::new(),
-            poly: Vec::new(),
-            poly_tmp: Vec::new(),
-            faces: Faces::default(),
-            faces_tmp: Faces::default(),
-            cap: Vec::new(),
+            clip: Clipper::default(),
             wf: vec![0.0; mf],
             ws: vec![0.0; ms],
             grad: vec![[0.0; 3]; mf.max(ms)],
@@ -152,12 +242,7 @@ fn solid_cell(
     acc: &mut Acc,
 ) -> Result<(), TransferError> {
     let Scratch {
-        candidates,
-        poly,
-        poly_tmp,
-        faces,
-        faces_tmp,
-        cap,
+        clip,
         wf,
         ws,
         grad,
@@ -167,25 +252,22 @@ fn solid_cell(
         vals,
     } = &mut acc.s;
     let stats = &mut acc.stats;
-    candidates.clear();
-    tree.query(&solid.boxes[s], &fluid.boxes, candidates);
+    let overlap_mass = &mut acc.m;
     let sd = solid.dofs(s);
     let ns = sd.len();
     rows.clear();
     vals.clear();
-    for &f in candidates.iter() {
-        stats.candidate_pairs += 1;
+    let candidates = clip.for_each_intersection(fluid, tree, solid, s, |f, piece| {
         let fd = fluid.dofs(f);
         let nf = fd.len();
         let rule = &rules[fluid.degree[f] + solid.degree[s]];
-        let small = SLIVER * fluid.measure[f].min(solid.measure[s]);
         local[..nf * ns].iter_mut().for_each(|v| *v = 0.0);
         if with_mass {
             mass[..nf * nf].iter_mut().for_each(|v| *v = 0.0);
         }
         let mut failed: Option<(bool, usize)> = None;
         let mut points = 0usize;
-        let mut integrate = |x: [f64; 3], w: f64| {
+        let pieces = piece.integrate(rule, |x, w| {
             if !fluid.eval(f, x, wf, grad) {
                 failed = Some((true, f));
                 return;
@@ -207,40 +289,7 @@ fn solid_cell(
                     }
                 }
             }
-        };
-        let mut pieces = 0usize;
-        if fluid.dim == 2 {
-            let area = clip_convex_polygon(solid.polygon(s), fluid.polygon(f), poly, poly_tmp);
-            if area.is_nan() || area <= small {
-                continue;
-            }
-            let p0 = [poly[0][0], poly[0][1], 0.0];
-            for i in 1..poly.len() - 1 {
-                let t = [
-                    p0,
-                    [poly[i][0], poly[i][1], 0.0],
-                    [poly[i + 1][0], poly[i + 1][1], 0.0],
-                ];
-                rule.on_triangle(t, &mut integrate);
-                pieces += 1;
-            }
-        } else {
-            let (sb, fb) = (&solid.boxes[s], &fluid.boxes[f]);
-            let tol = clip_tolerance(
-                sb.extent().max(fb.extent()),
-                sb.magnitude().max(fb.magnitude()),
-            );
-            solid
-                .faces(s)
-                .clip_by_planes(fluid.planes(f), tol, faces, faces_tmp, cap);
-            if faces.is_empty() || faces.volume().is_nan() || faces.volume() <= small {
-                continue;
-            }
-            faces.for_each_tetrahedron(|t| {
-                rule.on_tetrahedron(t, &mut integrate);
-                pieces += 1;
-            });
-        }
+        });
         if let Some((is_fluid, cell)) = failed {
             let set = if is_fluid { fluid } else { solid };
             return Err(TransferError::Cell {
@@ -272,12 +321,14 @@ fn solid_cell(
                 for c in 0..nf {
                     let v = mass[a * nf + c];
                     if v != 0.0 {
-                        acc.m.push(Triplet::new(fd[a], fd[c], v));
+                        overlap_mass.push(Triplet::new(fd[a], fd[c], v));
                     }
                 }
             }
         }
-    }
+        Ok(())
+    })?;
+    stats.candidate_pairs += candidates;
     for (p, &r) in rows.iter().enumerate() {
         for b in 0..ns {
             let v = vals[p * ns + b];
@@ -320,17 +371,12 @@ pub(crate) fn basis_integrals(set: &CellSet) -> Result<(Vec<f64>, Vec<f64>), Tra
                         sq[a] += wt * w[a] * w[a];
                     }
                 };
-                if set.dim == 2 {
-                    let p = set.polygon(c);
-                    let p0 = [p[0][0], p[0][1], 0.0];
-                    for i in 1..p.len() - 1 {
-                        let t = [p0, [p[i][0], p[i][1], 0.0], [p[i + 1][0], p[i + 1][1], 0.0]];
-                        rule.on_triangle(t, &mut integrate);
-                    }
+                let whole = if set.dim == 2 {
+                    Intersection::Polygon(set.polygon(c))
                 } else {
-                    set.faces(c)
-                        .for_each_tetrahedron(|t| rule.on_tetrahedron(t, &mut integrate));
-                }
+                    Intersection::Polyhedron(set.faces(c))
+                };
+                whole.integrate(rule, &mut integrate);
                 if ok {
                     Ok((out, sq))
                 } else {

@@ -1,7 +1,8 @@
 //! Geometry for the transfer: exact intersection of convex cells and a
 //! spatial index for candidate pairs.
 //!
-//! - [`polygon`]: convex polygon clipping (Sutherland-Hodgman) and areas in 2D;
+//! - [`polygon`]: convex polygon clipping (Sutherland-Hodgman), areas, and
+//!   segments clipped by convex polygons in 2D;
 //! - [`polyhedron`]: convex polyhedra given by faces, clipped by half-spaces
 //!   and split into tetrahedra from a centroid in 3D;
 //! - [`bvh`]: a bounding-box tree over cells, queried with boxes;
@@ -21,7 +22,9 @@ pub mod polyhedron;
 pub use bvh::{Aabb, BoxTree};
 pub use inverse::{reference_coordinates, InverseMap};
 pub use pieces::SimplexRule;
-pub use polygon::{clip_convex_polygon, extent as polygon_extent, polygon_area, Point2};
+pub use polygon::{
+    clip_convex_polygon, clip_segment, convex_depth, extent as polygon_extent, polygon_area, Point2,
+};
 pub use polyhedron::{ConvexPolyhedron, Plane};
 
 /// Distance within which a point counts as on a clipping line or plane.

@@ -1,5 +1,6 @@
-//! Convex polygons in the plane: signed area and Sutherland-Hodgman clipping
-//! of a convex subject by a convex clip polygon.
+//! Convex polygons in the plane: signed area, Sutherland-Hodgman clipping
+//! of a convex subject by a convex clip polygon, the part of a segment
+//! inside a convex polygon (Cyrus-Beck), and how deep a point lies in one.
 
 /// A point in the plane.
 pub type Point2 = [f64; 2];
@@ -114,6 +115,67 @@ pub fn clip_convex_polygon(
     polygon_area(out)
 }
 
+/// Signed distance of `p` inside the convex counter-clockwise polygon
+/// `poly`: the smallest distance to the lines of its edges, positive inside,
+/// zero on the boundary, negative outside (outside it is the largest excess
+/// over one edge's line, a lower bound of the true distance). Repeated
+/// vertices are skipped.
+pub fn convex_depth(p: Point2, poly: &[Point2]) -> f64 {
+    let n = poly.len();
+    let mut depth = f64::INFINITY;
+    for e in 0..n {
+        let (a, b) = (poly[e], poly[(e + 1) % n]);
+        let (tx, ty) = (b[0] - a[0], b[1] - a[1]);
+        let len = (tx * tx + ty * ty).sqrt();
+        if len > 0.0 {
+            depth = depth.min((tx * (p[1] - a[1]) - ty * (p[0] - a[0])) / len);
+        }
+    }
+    depth
+}
+
+/// The part of the segment `a -> b` inside the convex counter-clockwise
+/// polygon `clip`, as the interval `[t0, t1]` of the parameter of
+/// `a + t (b - a)`, `0 <= t0 < t1 <= 1`; `None` if they share at most a
+/// point.
+///
+/// Points within [`super::clip_tolerance`] of an edge count as inside (as
+/// in [`clip_convex_polygon`]), so a segment lying on an edge shared by two
+/// cells is inside both: callers that partition a segment among cells must
+/// break that tie themselves. Each crossing is computed from the inside
+/// end, so neighbouring cells get bit-identical parameters.
+pub fn clip_segment(a: Point2, b: Point2, clip: &[Point2]) -> Option<(f64, f64)> {
+    let seg = [a, b];
+    let scale = extent(&seg).max(extent(clip));
+    let tol = super::clip_tolerance(scale, magnitude(&seg).max(magnitude(clip)));
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    let nc = clip.len();
+    for e in 0..nc {
+        let (p, q) = (clip[e], clip[(e + 1) % nc]);
+        let (tx, ty) = (q[0] - p[0], q[1] - p[1]);
+        let len = (tx * tx + ty * ty).sqrt();
+        if !(len > tol) {
+            continue; // a repeated vertex defines no half-plane
+        }
+        let dist = |x: Point2| (tx * (x[1] - p[1]) - ty * (x[0] - p[0])) / len;
+        let (da, db) = (dist(a), dist(b));
+        match (da >= -tol, db >= -tol) {
+            (true, true) => {}
+            (false, false) => return None,
+            // A end inside only by the tolerance counts as on the line.
+            (true, false) => {
+                let da = da.max(0.0);
+                t1 = t1.min(da / (da - db));
+            }
+            (false, true) => {
+                let db = db.max(0.0);
+                t0 = t0.max(1.0 - db / (db - da));
+            }
+        }
+    }
+    (t1 > t0).then_some((t0, t1))
+}
+
 #[inline]
 fn close(a: Point2, b: Point2, tol: f64) -> bool {
     (a[0] - b[0]).abs() <= tol && (a[1] - b[1]).abs() <= tol
@@ -132,6 +194,35 @@ mod tests {
 
     fn square(x0: f64, y0: f64, h: f64) -> Vec<Point2> {
         vec![[x0, y0], [x0 + h, y0], [x0 + h, y0 + h], [x0, y0 + h]]
+    }
+
+    #[test]
+    fn segments_clip_to_their_part_inside() {
+        let sq = square(0.0, 0.0, 1.0);
+        // Through the square: enters at x = 0, leaves at x = 1.
+        let (t0, t1) = clip_segment([-1.0, 0.5], [3.0, 0.5], &sq).unwrap();
+        assert!(
+            (t0 - 0.25).abs() < 1e-15 && (t1 - 0.5).abs() < 1e-15,
+            "{t0} {t1}"
+        );
+        // Diagonal from inside to outside through the corner (1, 1).
+        let (t0, t1) = clip_segment([0.5, 0.5], [1.5, 1.5], &sq).unwrap();
+        assert!(t0 == 0.0 && (t1 - 0.5).abs() < 1e-15, "{t0} {t1}");
+        // Wholly inside, on an edge (inside by the tolerance), outside,
+        // touching a corner only.
+        assert_eq!(clip_segment([0.2, 0.3], [0.7, 0.9], &sq), Some((0.0, 1.0)));
+        assert_eq!(clip_segment([0.2, 1.0], [0.7, 1.0], &sq), Some((0.0, 1.0)));
+        assert_eq!(clip_segment([0.2, 1.5], [0.7, 1.2], &sq), None);
+        assert_eq!(clip_segment([1.0, 1.0], [2.0, 2.0], &sq), None);
+    }
+
+    #[test]
+    fn depth_is_the_distance_to_the_nearest_edge_line() {
+        let sq = square(1.0, 2.0, 2.0);
+        assert!((convex_depth([2.0, 3.0], &sq) - 1.0).abs() < 1e-15);
+        assert!((convex_depth([1.5, 3.5], &sq) - 0.5).abs() < 1e-15);
+        assert_eq!(convex_depth([1.0, 3.0], &sq), 0.0);
+        assert!((convex_depth([0.25, 3.0], &sq) + 0.75).abs() < 1e-15);
     }
 
     #[test]
