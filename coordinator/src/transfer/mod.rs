@@ -35,20 +35,40 @@
 //!   [`AssemblyStats::negative_weights`] counts them, `chi` is clamped to
 //!   [0, 1], and targets there fall back to zero weight handling (see
 //!   [`Transfer::forward`]).
+//!
+//! For a cut-cell fluid (2D; the fluid integrates its energy equation over
+//! the water part of each cell and exchanges heat through the solid's
+//! wetted boundary Γ), the transfer also gives two quadratures in the
+//! configuration of the current operator, built on first request and
+//! dropped when the operator is rebuilt:
+//!
+//! - [`Transfer::interface`]: points on Γ (exterior solid facets in contact
+//!   with the fluid) with weights (m), outward normals, fluid cells and
+//!   the solid's shape values `G`; [`Transfer::interface_forward`] gives
+//!   `G t_s`, [`Transfer::interface_backward`] the conservative loads
+//!   `Gᵀ (w ∘ flux)` ([`interface`] module);
+//! - [`Transfer::overlap`]: points and weights (m²) covering each fluid
+//!   cell ∩ Ω_s, exact to degree 8, with covered areas and the fully
+//!   covered cells flagged ([`overlap`] module).
 
 mod assemble;
 mod cells;
 pub mod heat_load;
+pub mod interface;
+pub mod overlap;
 
 use std::fmt;
+use std::sync::OnceLock;
 
 use rayon::prelude::*;
 use tfsi_mesh::geometry::{BoxTree, ConvexPolyhedron, Point2};
 use tfsi_mesh::sparse::{csr_mul, csr_mul_transpose, ConstrainedSystem, Csr, DofPartition};
-use tfsi_mesh::{CellKind, Mesh, MeshError};
+use tfsi_mesh::{CellBlock, CellKind, Mesh, MeshError};
 
 use cells::CellSet;
 pub use heat_load::HeatDistribution;
+pub use interface::{InterfaceQuadrature, InterfaceStats};
+pub use overlap::{OverlapQuadrature, OverlapStats};
 
 /// The fluid's function space.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -135,6 +155,10 @@ pub struct AssemblyStats {
     pub negative_weights: usize,
     /// Wall time of the assembly (s).
     pub seconds: f64,
+    /// Wall time of the interface and overlap quadratures of the current
+    /// configuration (s), 0 until they are first requested.
+    pub interface_seconds: f64,
+    pub overlap_seconds: f64,
 }
 
 impl AssemblyStats {
@@ -190,6 +214,8 @@ pub enum TransferError {
     Options(String),
     #[error("consistent transfer: {0}")]
     Solve(String),
+    #[error("{what} is not available in 3D (2D solids only)")]
+    Only2d { what: &'static str },
 }
 
 /// The assembled operator for one solid configuration.
@@ -203,6 +229,11 @@ struct Operator {
     /// Consistent mode: `∫_ov w_i² / ∫_Ωf w_i²` per fluid dof.
     coverage: Option<Vec<f64>>,
     stats: AssemblyStats,
+    /// The solid's nodes in the configuration of this operator.
+    solid_points: Vec<[f64; 3]>,
+    /// The cut-cell quadratures of this configuration, built on request.
+    interface: OnceLock<InterfaceQuadrature>,
+    overlap: OnceLock<OverlapQuadrature>,
 }
 
 /// The solid-fluid transfer: fluid index built once, operator rebuilt when
@@ -215,6 +246,8 @@ pub struct Transfer {
     fluid_integral: Vec<f64>,
     fluid_square_integral: Vec<f64>,
     solid_reference: Mesh,
+    /// The solid's exterior facets (topological, built on request).
+    exterior_facets: OnceLock<Vec<CellBlock>>,
     /// Displacement (interleaved, `dim` per node) of the configuration of `op`.
     displacement: Vec<f64>,
     op: Operator,
@@ -317,6 +350,7 @@ impl Transfer {
             &fluid_set,
             &fluid_tree,
             &solid_set,
+            solid.points.clone(),
             (&fluid_integral, &fluid_square_integral),
             &options,
         )?;
@@ -330,6 +364,7 @@ impl Transfer {
         Ok(Transfer {
             displacement: vec![0.0; solid.n_points() * solid.dim],
             solid_reference: solid.clone(),
+            exterior_facets: OnceLock::new(),
             fluid: fluid_set,
             fluid_tree,
             fluid_integral,
@@ -419,6 +454,7 @@ impl Transfer {
             &self.fluid,
             &self.fluid_tree,
             &solid_set,
+            solid_current.points.clone(),
             (&self.fluid_integral, &self.fluid_square_integral),
             &self.options,
         )?;
@@ -564,8 +600,80 @@ impl Transfer {
         &self.op.b
     }
 
+    /// The operator's counts and timing, with those of the cut-cell
+    /// quadratures built so far for its configuration.
     pub fn stats(&self) -> AssemblyStats {
-        self.op.stats
+        AssemblyStats {
+            interface_seconds: self.op.interface.get().map_or(0.0, |q| q.stats().seconds),
+            overlap_seconds: self.op.overlap.get().map_or(0.0, |q| q.stats().seconds),
+            ..self.op.stats
+        }
+    }
+
+    /// The quadrature of the solid's wetted boundary Γ in the configuration
+    /// of the current operator (2D), built on the first request after each
+    /// rebuild ([`interface`] module).
+    pub fn interface(&self) -> Result<&InterfaceQuadrature, TransferError> {
+        if let Some(q) = self.op.interface.get() {
+            return Ok(q);
+        }
+        self.require_2d("the interface quadrature")?;
+        let facets = self
+            .exterior_facets
+            .get_or_init(|| self.solid_reference.exterior_facets());
+        let q = interface::build(&self.fluid, &self.fluid_tree, facets, &self.op.solid_points)?;
+        tracing::debug!(
+            "interface quadrature: {} of {} exterior facets wetted, {} points, {:.3} s",
+            q.stats().wetted_facets,
+            q.stats().exterior_facets,
+            q.len(),
+            q.stats().seconds
+        );
+        Ok(self.op.interface.get_or_init(|| q))
+    }
+
+    /// Solid nodal values (one per node) at the interface points, `G t_s`.
+    pub fn interface_forward(&self, solid_values: &[f64]) -> Result<Vec<f64>, TransferError> {
+        self.interface()?.forward(solid_values)
+    }
+
+    /// Conservative nodal loads on the solid from a flux density per
+    /// interface point, `Gᵀ (w ∘ flux)` (W/m² in, W/m per node in 2D).
+    pub fn interface_backward(&self, flux: &[f64]) -> Result<Vec<f64>, TransferError> {
+        self.interface()?.backward(flux)
+    }
+
+    /// The quadrature of the overlap per fluid cell in the configuration of
+    /// the current operator (2D), built on the first request after each
+    /// rebuild ([`overlap`] module).
+    pub fn overlap(&self) -> Result<&OverlapQuadrature, TransferError> {
+        if let Some(q) = self.op.overlap.get() {
+            return Ok(q);
+        }
+        self.require_2d("the overlap quadrature")?;
+        // Only the cells' polygons are needed: no basis, no inverse maps.
+        let current = Mesh {
+            points: self.op.solid_points.clone(),
+            ..self.solid_reference.clone()
+        };
+        let solid = CellSet::from_mesh(&current, false, &self.options.solid_label)?;
+        let q = overlap::build(&self.fluid, &self.fluid_tree, &solid);
+        tracing::debug!(
+            "overlap quadrature: {} fluid cells overlapped ({} covered), {} points, {:.3} s",
+            q.stats().overlapped_cells,
+            q.stats().covered_cells,
+            q.stats().points,
+            q.stats().seconds
+        );
+        Ok(self.op.overlap.get_or_init(|| q))
+    }
+
+    fn require_2d(&self, what: &'static str) -> Result<(), TransferError> {
+        if self.solid_reference.dim == 2 {
+            Ok(())
+        } else {
+            Err(TransferError::Only2d { what })
+        }
     }
 
     pub fn n_fluid_dofs(&self) -> usize {
@@ -625,6 +733,7 @@ fn build_operator(
     fluid: &CellSet,
     tree: &BoxTree,
     solid: &CellSet,
+    solid_points: Vec<[f64; 3]>,
     (fluid_integral, fluid_square_integral): (&[f64], &[f64]),
     options: &TransferOptions,
 ) -> Result<Operator, TransferError> {
@@ -700,6 +809,9 @@ fn build_operator(
         consistent,
         coverage,
         stats,
+        solid_points,
+        interface: OnceLock::new(),
+        overlap: OnceLock::new(),
     })
 }
 
