@@ -16,14 +16,22 @@
 //! the points of cell f are `offsets[f]..offsets[f + 1]`): positions (m),
 //! weights (m² per unit depth), the covered area (sum of the weights), the
 //! cell's own area (of its straight-sided polygon), and whether the solid
-//! covers the cell entirely (covered area equal to the cell's within
-//! [`FULL_COVER`] relative), so that a consumer skips those cells instead
-//! of subtracting two nearly equal integrals.
+//! covers the cell entirely, so that a consumer skips those cells instead
+//! of subtracting two nearly equal integrals. Covered means: covered area
+//! equal to the cell's within [`FULL_COVER`] relative, or within a strip
+//! of the clipping tolerance's width along the cell's boundary if that is
+//! more. The clip keeps points within its tolerance (1e-12 of the largest
+//! coordinate) outside an edge as inside, so where solid and fluid lines
+//! nearly coincide neighbouring cells both count such a strip: on
+//! benchmark 4's medium Gmsh grids, fluid lines 2.3e-12 m off the rocks'
+//! centre lines at x = 3.5 m give cells of 0.05 m x 1.4 mm wholly inside
+//! a rock a covered area 4.5e-11 above their own, which a 1e-12 test
+//! alone would leave as cut cells with a negative water part.
 
 use std::time::Instant;
 
 use rayon::prelude::*;
-use tfsi_mesh::geometry::{BoxTree, Point2, SimplexRule};
+use tfsi_mesh::geometry::{clip_tolerance, BoxTree, Point2, SimplexRule};
 
 use super::assemble::Clipper;
 use super::cells::CellSet;
@@ -32,7 +40,8 @@ use super::cells::CellSet;
 pub const OVERLAP_DEGREE: usize = 8;
 
 /// A fluid cell is fully covered when its covered area is its own within
-/// this relative difference (clipping round-off is ~1e-15 per piece).
+/// this relative difference, or within the clipping's resolution if that
+/// is coarser (module docs).
 pub const FULL_COVER: f64 = 1e-12;
 
 /// Counts and timing of the overlap quadrature.
@@ -189,10 +198,13 @@ pub(crate) fn build(fluid: &CellSet, tree: &BoxTree, solid: &CellSet) -> Overlap
         .map(|f| weights[offsets[f]..offsets[f + 1]].iter().sum())
         .collect();
     let cell_area = fluid.measure.clone();
-    let fully_covered: Vec<bool> = covered_area
-        .iter()
-        .zip(&cell_area)
-        .map(|(&c, &a)| (c - a).abs() <= FULL_COVER * a)
+    let fully_covered: Vec<bool> = (0..n)
+        .map(|f| {
+            let (b, a) = (&fluid.boxes[f], cell_area[f]);
+            let strip = clip_tolerance(b.extent(), b.magnitude()) * perimeter(fluid.polygon(f));
+            offsets[f + 1] > offsets[f]
+                && (covered_area[f] - a).abs() <= (FULL_COVER * a).max(strip)
+        })
         .collect();
     stats.overlapped_cells = (0..n).filter(|&f| offsets[f + 1] > offsets[f]).count();
     stats.covered_cells = fully_covered.iter().filter(|&&c| c).count();
@@ -207,4 +219,13 @@ pub(crate) fn build(fluid: &CellSet, tree: &BoxTree, solid: &CellSet) -> Overlap
         fully_covered,
         stats,
     }
+}
+
+fn perimeter(p: &[Point2]) -> f64 {
+    (0..p.len())
+        .map(|k| {
+            let (a, b) = (p[k], p[(k + 1) % p.len()]);
+            (b[0] - a[0]).hypot(b[1] - a[1])
+        })
+        .sum()
 }
