@@ -127,6 +127,23 @@ fn moment(p: &[Point2], a: i32, b: i32) -> f64 {
     total
 }
 
+/// ∫ x^a y^b ds over the outline's edges (Gauss-Legendre, exact).
+fn line_moment(p: &[Point2], a: i32, b: i32) -> f64 {
+    let (gx, gw) = gauss_legendre(8);
+    let mut total = 0.0;
+    for k in 0..p.len() {
+        let (p0, p1) = (p[k], p[(k + 1) % p.len()]);
+        let length = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
+        for (&xi, &w) in gx.iter().zip(&gw) {
+            let t = 0.5 * (xi + 1.0);
+            let x = p0[0] + t * (p1[0] - p0[0]);
+            let y = p0[1] + t * (p1[1] - p0[1]);
+            total += 0.5 * w * length * x.powi(a) * y.powi(b);
+        }
+    }
+    total
+}
+
 /// The fluid grids: non-matching quads and triangles, the built-in fluid's
 /// coupling mesh (each Quad9 of a quad grid split into four Quad4).
 fn fluid_grids(nx: usize, ny: usize) -> Vec<(&'static str, Mesh)> {
@@ -242,7 +259,23 @@ fn closed_wetted_boundaries_have_their_perimeter_no_net_normal_and_twice_their_a
                     "{what}: ∮x·n {flux} vs {}",
                     2.0 * area
                 );
-                let stats = t.interface().unwrap().stats();
+                // Degree 10 along the slanted faces: what Q2 fluid and
+                // second-order solid functions need there.
+                let q = t.interface().unwrap();
+                for (a, b) in [(4, 4), (5, 5), (0, 10)] {
+                    let got: f64 = q
+                        .points()
+                        .iter()
+                        .zip(q.weights())
+                        .map(|(x, w)| w * x[0].powi(a) * x[1].powi(b))
+                        .sum();
+                    let want = line_moment(&body.outline, a, b);
+                    assert!(
+                        relative(got, want) < 1e-12,
+                        "{what}: ∫x^{a} y^{b} ds {got} vs {want}"
+                    );
+                }
+                let stats = q.stats();
                 assert_eq!(stats.wetted_facets, stats.exterior_facets, "{what}");
                 assert_eq!(stats.outside_length, 0.0, "{what}");
                 check_points_in_their_cells(&t, &cells, &what);
@@ -636,4 +669,90 @@ fn three_dimensional_solids_are_refused() {
         assert!(e.to_string().contains("not available in 3D"), "{e}");
     }
     assert!(t.interface_forward(&[0.0; 8]).is_err());
+}
+
+/// Benchmark 4's medium meshes as the coupling sees them (the fluid's
+/// Quad9 grid split into Quad4, the rocks from Gmsh): the wetted length is
+/// the four rocks' perimeters less their bases, the overlap their area.
+/// Prints the counts and build times (`--nocapture`); times are not
+/// asserted.
+#[test]
+fn benchmark_4_medium_meshes() {
+    let read = |name: &str| {
+        tfsi_mesh::io::gmsh::read_msh(std::path::Path::new(&format!("../cases/asperities/{name}")))
+            .unwrap()
+    };
+    let fluid = read("channel_medium.msh")
+        .to_quadratic()
+        .unwrap()
+        .refine_quadratic()
+        .unwrap();
+    let solid = read("asperities_medium.msh");
+    let t = nodal_transfer(&fluid, &solid);
+    let interface = t.interface().unwrap();
+    let overlap = t.overlap().unwrap();
+    let (bottom, top) = (0.2f64.hypot(0.25), 0.2f64.hypot(0.2));
+    let wetted = 2.0 * (0.2 + 2.0 * bottom) + 2.0 * (0.2 + 2.0 * top);
+    let (length, net, _) = interface_sums(&t);
+    assert!(relative(length, wetted) < 1e-12, "{length} vs {wetted}");
+    assert!((net[0].abs() < 1e-12) && (net[1].abs() < 1e-12), "{net:?}");
+    let area = 2.0 * (0.1 + 0.08);
+    assert!(relative(overlap.weights().iter().sum(), area) < 1e-12);
+    // How clearly the fully covered cells stand apart from the others.
+    let fraction = |f: usize| overlap.covered_area()[f] / overlap.cell_area()[f];
+    let flagged = (0..overlap.n_cells()).filter(|&f| overlap.fully_covered()[f]);
+    let worst_flagged = flagged
+        .map(|f| (fraction(f) - 1.0).abs())
+        .fold(0.0, f64::max);
+    let best_partial = overlap
+        .overlapped_cells()
+        .filter(|&f| !overlap.fully_covered()[f])
+        .map(fraction)
+        .fold(0.0, f64::max);
+    // Flagged exactly where the cell lies in a rock (cells with a vertex
+    // within 1e-9 m of a rock's outline are left out: on it or not is
+    // Gmsh's round-off).
+    let rocks: Vec<Vec<Point2>> = asperities([2, 2], Shape::Quad)
+        .into_iter()
+        .map(|b| b.outline)
+        .collect();
+    for (f, cell) in polygons(&fluid).iter().enumerate() {
+        let depth = cell
+            .iter()
+            .map(|&v| {
+                rocks
+                    .iter()
+                    .map(|r| convex_depth(v, r))
+                    .fold(f64::MIN, f64::max)
+            })
+            .fold(f64::MAX, f64::min);
+        if depth.abs() > 1e-9 {
+            assert_eq!(
+                overlap.fully_covered()[f],
+                depth > 0.0,
+                "cell {f}: {cell:?}, {}",
+                fraction(f)
+            );
+        }
+    }
+    let (s, i, o) = (t.stats(), interface.stats(), overlap.stats());
+    eprintln!(
+        "benchmark 4 medium: {} fluid cells, {} solid cells; operator {:.4} s ({} pairs); \
+         interface {:.4} s ({} of {} facets wetted, {} pieces, {} points); overlap {:.4} s \
+         ({} cells, {} covered, {} points); covered cells within {worst_flagged:.1e} of \
+         their area, partial ones at most {best_partial:.6} of theirs",
+        fluid.n_cells(),
+        solid.n_cells(),
+        s.seconds,
+        s.intersecting_pairs,
+        s.interface_seconds,
+        i.wetted_facets,
+        i.exterior_facets,
+        i.pieces,
+        i.points,
+        s.overlap_seconds,
+        o.overlapped_cells,
+        o.covered_cells,
+        o.points
+    );
 }

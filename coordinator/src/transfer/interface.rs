@@ -41,10 +41,13 @@ use tfsi_mesh::{CellBlock, CellKind};
 use super::cells::CellSet;
 use super::{check_len, TransferError};
 
-/// Gauss-Legendre points per piece of Γ: exact to degree 7 along the
-/// piece, enough for `w_i w_k v_j` with Q2/P2 fluid and second-order solid
-/// functions (`2 p_f + p_s = 6`) on a straight piece.
-pub const INTERFACE_POINTS: usize = 4;
+/// Gauss-Legendre points per piece of Γ: exact to degree 11 in the
+/// piece's parameter, for `w_i w_k v_j` of degree `2 p_f + p_s` along it.
+/// A Q2 function is of degree 4 along a line not parallel to the cell's
+/// axes (x² y² with x, y linear in the parameter), so Q2 fluid and
+/// second-order solid functions on a slanted rock face need 2·4 + 2 = 10;
+/// four points (degree 7) suffice only along grid lines or for P2/Q1.
+pub const INTERFACE_POINTS: usize = 6;
 
 /// How far outward (in facet lengths) the midpoint of an exterior facet is
 /// probed for water: far above round-off, well below any fluid cell or gap
