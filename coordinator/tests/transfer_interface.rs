@@ -197,23 +197,31 @@ fn interface_sums(t: &Transfer) -> (f64, Point2, f64) {
     (length, net, flux)
 }
 
-/// Every point lies in its fluid cell, on the water side of a shared edge,
-/// with a unit normal.
+/// Every point lies in its fluid cell, with a unit normal, and where its
+/// facet runs along an edge of the cell the cell is on the water side of
+/// it (the solid's normal points into the cell).
 fn check_points_in_their_cells(t: &Transfer, cells: &[Vec<Point2>], what: &str) {
     let q = t.interface().unwrap();
     for ((x, &f), n) in q.points().iter().zip(q.fluid_cells()).zip(q.normals()) {
-        let depth = convex_depth(*x, &cells[f]);
+        let cell = &cells[f];
+        let depth = convex_depth(*x, cell);
         assert!(
             depth >= -1e-12,
             "{what}: point {x:?} outside its cell {f} by {depth:e}"
         );
-        if depth < 1e-9 {
-            // On an edge of the cell: the cell must be on the water side.
-            let side = [x[0] + 1e-6 * n[0], x[1] + 1e-6 * n[1]];
-            assert!(
-                convex_depth(side, &cells[f]) > 0.0,
-                "{what}: cell {f} of point {x:?} is not on its water side"
-            );
+        for k in 0..cell.len() {
+            let (a, b) = (cell[k], cell[(k + 1) % cell.len()]);
+            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+            // The edge's inward normal and the point's distance to it.
+            let inward = [-(b[1] - a[1]) / len, (b[0] - a[0]) / len];
+            let distance = (x[0] - a[0]) * inward[0] + (x[1] - a[1]) * inward[1];
+            let along = (inward[0] * n[0] + inward[1] * n[1]).abs() > 1.0 - 1e-9;
+            if distance < 1e-9 && along {
+                assert!(
+                    inward[0] * n[0] + inward[1] * n[1] > 0.0,
+                    "{what}: cell {f} of point {x:?} is not on its water side"
+                );
+            }
         }
         assert!(((n[0] * n[0] + n[1] * n[1]).sqrt() - 1.0).abs() < 1e-15);
     }
@@ -671,88 +679,93 @@ fn three_dimensional_solids_are_refused() {
     assert!(t.interface_forward(&[0.0; 8]).is_err());
 }
 
-/// Benchmark 4's medium meshes as the coupling sees them (the fluid's
-/// Quad9 grid split into Quad4, the rocks from Gmsh): the wetted length is
-/// the four rocks' perimeters less their bases, the overlap their area.
-/// Prints the counts and build times (`--nocapture`); times are not
-/// asserted.
+/// Benchmark 4's rocks (medium, from Gmsh) in two fluid grids as the
+/// coupling sees them (Quad9 or Tri6 split in four): the medium channel,
+/// which cuts the rocks' faces, and the grid fitted to them, whose every
+/// wetted facet lies on fluid cell edges. The wetted length is the four
+/// rocks' perimeters less their bases, the overlap their area, the covered
+/// cells exactly those inside a rock. Prints counts and build times
+/// (`--nocapture`); times are not asserted.
 #[test]
-fn benchmark_4_medium_meshes() {
+fn benchmark_4_meshes() {
     let read = |name: &str| {
         tfsi_mesh::io::gmsh::read_msh(std::path::Path::new(&format!("../cases/asperities/{name}")))
             .unwrap()
     };
-    let fluid = read("channel_medium.msh")
-        .to_quadratic()
-        .unwrap()
-        .refine_quadratic()
-        .unwrap();
     let solid = read("asperities_medium.msh");
-    let t = nodal_transfer(&fluid, &solid);
-    let interface = t.interface().unwrap();
-    let overlap = t.overlap().unwrap();
-    let (bottom, top) = (0.2f64.hypot(0.25), 0.2f64.hypot(0.2));
-    let wetted = 2.0 * (0.2 + 2.0 * bottom) + 2.0 * (0.2 + 2.0 * top);
-    let (length, net, _) = interface_sums(&t);
-    assert!(relative(length, wetted) < 1e-12, "{length} vs {wetted}");
-    assert!((net[0].abs() < 1e-12) && (net[1].abs() < 1e-12), "{net:?}");
-    let area = 2.0 * (0.1 + 0.08);
-    assert!(relative(overlap.weights().iter().sum(), area) < 1e-12);
-    // How clearly the fully covered cells stand apart from the others.
-    let fraction = |f: usize| overlap.covered_area()[f] / overlap.cell_area()[f];
-    let flagged = (0..overlap.n_cells()).filter(|&f| overlap.fully_covered()[f]);
-    let worst_flagged = flagged
-        .map(|f| (fraction(f) - 1.0).abs())
-        .fold(0.0, f64::max);
-    let best_partial = overlap
-        .overlapped_cells()
-        .filter(|&f| !overlap.fully_covered()[f])
-        .map(fraction)
-        .fold(0.0, f64::max);
-    // Flagged exactly where the cell lies in a rock (cells with a vertex
-    // within 1e-9 m of a rock's outline are left out: on it or not is
-    // Gmsh's round-off).
     let rocks: Vec<Vec<Point2>> = asperities([2, 2], Shape::Quad)
         .into_iter()
         .map(|b| b.outline)
         .collect();
-    for (f, cell) in polygons(&fluid).iter().enumerate() {
-        let depth = cell
-            .iter()
-            .map(|&v| {
-                rocks
-                    .iter()
-                    .map(|r| convex_depth(v, r))
-                    .fold(f64::MIN, f64::max)
-            })
-            .fold(f64::MAX, f64::min);
-        if depth.abs() > 1e-9 {
+    for channel in ["channel_medium.msh", "channel_fitted_4mm.msh"] {
+        let fluid = read(channel)
+            .to_quadratic()
+            .unwrap()
+            .refine_quadratic()
+            .unwrap();
+        let t = nodal_transfer(&fluid, &solid);
+        let interface = t.interface().unwrap();
+        let overlap = t.overlap().unwrap();
+        let (bottom, top) = (0.2f64.hypot(0.25), 0.2f64.hypot(0.2));
+        let wetted = 2.0 * (0.2 + 2.0 * bottom) + 2.0 * (0.2 + 2.0 * top);
+        let (length, net, _) = interface_sums(&t);
+        assert!(
+            relative(length, wetted) < 1e-12,
+            "{channel}: {length} vs {wetted}"
+        );
+        assert!(
+            net[0].abs() < 1e-12 && net[1].abs() < 1e-12,
+            "{channel}: {net:?}"
+        );
+        let cells = polygons(&fluid);
+        check_points_in_their_cells(&t, &cells, channel);
+        let area = 2.0 * (0.1 + 0.08);
+        assert!(
+            relative(overlap.weights().iter().sum(), area) < 1e-12,
+            "{channel}"
+        );
+        // Covered exactly where every vertex of the cell is in (or within
+        // 1e-9 m of) one rock.
+        for (f, cell) in cells.iter().enumerate() {
+            let inside = rocks
+                .iter()
+                .any(|r| cell.iter().all(|&v| convex_depth(v, r) >= -1e-9));
             assert_eq!(
                 overlap.fully_covered()[f],
-                depth > 0.0,
-                "cell {f}: {cell:?}, {}",
-                fraction(f)
+                inside,
+                "{channel}: cell {f} {cell:?}"
             );
         }
+        // How clearly the covered cells stand apart from the others.
+        let fraction = |f: usize| overlap.covered_area()[f] / overlap.cell_area()[f];
+        let worst_covered = (0..overlap.n_cells())
+            .filter(|&f| overlap.fully_covered()[f])
+            .map(|f| (fraction(f) - 1.0).abs())
+            .fold(0.0, f64::max);
+        let most_cut = overlap
+            .overlapped_cells()
+            .filter(|&f| !overlap.fully_covered()[f])
+            .map(fraction)
+            .fold(0.0, f64::max);
+        let (s, i, o) = (t.stats(), interface.stats(), overlap.stats());
+        eprintln!(
+            "benchmark 4, {channel}: {} fluid cells, {} solid cells; operator {:.4} s ({} \
+             pairs); interface {:.4} s ({} of {} facets wetted, {} pieces, {} points); overlap \
+             {:.4} s ({} cells, {} covered, {} points); covered cells within \
+             {worst_covered:.1e} of their area, cut ones at most {most_cut:.6} of theirs",
+            fluid.n_cells(),
+            solid.n_cells(),
+            s.seconds,
+            s.intersecting_pairs,
+            s.interface_seconds,
+            i.wetted_facets,
+            i.exterior_facets,
+            i.pieces,
+            i.points,
+            s.overlap_seconds,
+            o.overlapped_cells,
+            o.covered_cells,
+            o.points
+        );
     }
-    let (s, i, o) = (t.stats(), interface.stats(), overlap.stats());
-    eprintln!(
-        "benchmark 4 medium: {} fluid cells, {} solid cells; operator {:.4} s ({} pairs); \
-         interface {:.4} s ({} of {} facets wetted, {} pieces, {} points); overlap {:.4} s \
-         ({} cells, {} covered, {} points); covered cells within {worst_flagged:.1e} of \
-         their area, partial ones at most {best_partial:.6} of theirs",
-        fluid.n_cells(),
-        solid.n_cells(),
-        s.seconds,
-        s.intersecting_pairs,
-        s.interface_seconds,
-        i.wetted_facets,
-        i.exterior_facets,
-        i.pieces,
-        i.points,
-        s.overlap_seconds,
-        o.overlapped_cells,
-        o.covered_cells,
-        o.points
-    );
 }

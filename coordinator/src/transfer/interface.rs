@@ -58,10 +58,6 @@ pub const WET_PROBE: f64 = 1e-3;
 /// probed to find the cell on its water side.
 const SIDE_PROBE: f64 = 1e-6;
 
-/// Crossings of a facet closer than this (in its parameter) are one: the
-/// pieces between them would be round-off.
-const SAME_CROSSING: f64 = 1e-12;
-
 /// Counts and timing of the interface quadrature.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct InterfaceStats {
@@ -322,8 +318,11 @@ fn facet(
         }
     }
     s.crossings.sort_unstable_by(f64::total_cmp);
-    s.crossings
-        .dedup_by(|later, kept| *later - *kept <= SAME_CROSSING);
+    // Crossings closer than the clip's tolerance are one: the pieces
+    // between them are round-off (where the facet passes through a fluid
+    // vertex, its four cells cross it within ~1e-13 m of each other).
+    let same = tol / length;
+    s.crossings.dedup_by(|later, kept| *later - *kept <= same);
     if let Some(last) = s.crossings.last_mut() {
         *last = 1.0; // 1 may have merged into a crossing just below it
     }
@@ -333,7 +332,7 @@ fn facet(
         let covering = s
             .hits
             .iter()
-            .filter(|h| h.1 <= t0 + SAME_CROSSING && h.2 >= t1 - SAME_CROSSING);
+            .filter(|h| h.1 <= t0 + same && h.2 >= t1 - same);
         // Several cells only where the facet runs along their common edge:
         // the piece is the water side's.
         let side = off(at(0.5 * (t0 + t1)), SIDE_PROBE * length);
