@@ -117,7 +117,9 @@ impl InterfaceQuadrature {
 
     /// The fluid cell of each point: its index among the cells of the
     /// transfer's fluid domain (a mesh's cells in block order, or the
-    /// polygons as given).
+    /// polygons as given). For the built-in fluid that is its coupling
+    /// mesh ([`tfsi_mesh::Mesh::refine_quadratic`] of its Quad9/Tri6
+    /// mesh): cell `4k + m` is piece `m` of the fluid's cell `k`.
     pub fn fluid_cells(&self) -> &[usize] {
         &self.fluid_cells
     }
