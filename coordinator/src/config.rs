@@ -124,6 +124,11 @@ pub struct CouplingConfig {
     /// with dt halved, down to `[run] min_dt`).
     #[serde(default)]
     pub on_unconverged: UnconvergedPolicy,
+    /// K a temperature may lie outside the bounds of the data (initial and
+    /// prescribed temperatures) before the step is flagged `out_of_bounds`;
+    /// default a thousandth of the data's span (at least 1 mK).
+    #[serde(default)]
+    pub temperature_bounds_tolerance: Option<f64>,
 }
 
 fn default_max_iterations() -> usize {
@@ -153,6 +158,7 @@ impl Default for CouplingConfig {
             min_solid_fraction: 0.0,
             order: SweepOrder::default(),
             on_unconverged: UnconvergedPolicy::default(),
+            temperature_bounds_tolerance: None,
         }
     }
 }
@@ -301,6 +307,13 @@ impl CaseConfig {
                 "`coupling.min_solid_fraction` must lie in [0, 1] (a covered fraction), got {}",
                 c.min_solid_fraction
             ));
+        }
+        if let Some(t) = c.temperature_bounds_tolerance {
+            if !(t >= 0.0 && t.is_finite()) {
+                return Err(format!(
+                    "`coupling.temperature_bounds_tolerance` must be >= 0 (K), got {t}"
+                ));
+            }
         }
         c.acceleration.validate()?;
         let n = &self.network;

@@ -26,7 +26,8 @@ use tfsi_protocol::{
 
 use crate::config::{CaseConfig, Launch};
 use crate::coupling::{
-    Coupling, CouplingError, CouplingSettings, Progress, RemotePeer, RunSummary, SolidState,
+    Coupling, CouplingError, CouplingSettings, Positions, Progress, RemotePeer, RunSummary,
+    SolidState,
 };
 use crate::launch::{find_executable, ChildProcess, LaunchError};
 use crate::openfoam::FoamFluid;
@@ -606,6 +607,7 @@ fn drive(
         fluid_density,
         fluid_specific_heat,
         heat_distribution: cfg.coupling.heat_distribution,
+        temperature_bounds_tolerance: cfg.coupling.temperature_bounds_tolerance,
     };
     let bar = progress_bar(settings.nominal_steps(), quiet);
     let mut coupling = Coupling {
@@ -615,6 +617,10 @@ fn drive(
         solid: &mut solid,
         recorder: Some(&mut recorder),
         csv: Some(&mut csv),
+        positions: Positions {
+            fluid: fluid_mesh.points.clone(),
+            solid: solid_mesh.points.clone(),
+        },
     };
     let result = coupling.run(initial, |p: &Progress| {
         let line = format!(

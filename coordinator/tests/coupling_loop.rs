@@ -15,7 +15,7 @@ use std::rc::Rc;
 
 use tfsi_coordinator::acceleration::AccelerationConfig;
 use tfsi_coordinator::coupling::{
-    Coupling, CouplingError, CouplingSettings, Peer, SolidState, UnconvergedPolicy,
+    Coupling, CouplingError, CouplingSettings, Peer, Positions, SolidState, UnconvergedPolicy,
 };
 use tfsi_coordinator::transfer::{FluidDomain, HeatDistribution, Transfer, TransferOptions};
 use tfsi_mesh::generate::{rectangle, Shape};
@@ -141,6 +141,7 @@ impl Case {
                 fluid_density: 1000.0,
                 fluid_specific_heat: 4200.0,
                 heat_distribution: HeatDistribution::default(),
+                temperature_bounds_tolerance: None,
             },
             lambda_per_second,
             fail_beyond: f64::INFINITY,
@@ -186,6 +187,7 @@ impl Case {
             solid: &mut solid,
             recorder: None,
             csv: None,
+            positions: Positions::default(),
         };
         // Not uniform: a constant is P's eigenvector of eigenvalue 1, and
         // the other modes are what the iteration has to damp.
@@ -232,7 +234,7 @@ fn a_diverging_step_aborts_the_run_by_default_naming_step_field_and_trend() {
 #[test]
 fn accept_goes_on_and_counts_the_unconverged_steps() {
     let mut case = Case::new(1.5, CONSTANT);
-    case.settings.max_iterations = 5;
+    case.settings.max_iterations = 3;
     case.settings.on_unconverged = UnconvergedPolicy::Accept;
     let (result, commits, _) = case.run();
     let summary = result.unwrap();
@@ -243,6 +245,24 @@ fn accept_goes_on_and_counts_the_unconverged_steps() {
     // The rate it diverged at: λ times P's largest non-constant eigenvalue,
     // above 1.
     assert!(last.contraction > 1.0, "{}", last.contraction);
+}
+
+#[test]
+fn an_accepted_state_below_absolute_zero_ends_the_run() {
+    // Accepting a diverging iteration's states: by step 3 some node is
+    // below 0 K.
+    let mut case = Case::new(1.5, CONSTANT);
+    case.settings.max_iterations = 5;
+    case.settings.on_unconverged = UnconvergedPolicy::Accept;
+    let (result, commits, _) = case.run();
+    let e = result.unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        matches!(e, CouplingError::NegativeTemperature { .. })
+            && msg.contains("below absolute zero"),
+        "{msg}"
+    );
+    assert_eq!(commits, 2, "the steps before stay committed");
 }
 
 #[test]

@@ -158,6 +158,8 @@ fn steps_csv_numbers_read_back_exactly_and_stay_short() {
         dt: 0.25,
         contraction: f64::NAN,
         flags: vec!["unconverged".into(), "reduced_dt".into()],
+        heat: None,
+        temperature: None,
     };
     csv.append(&step).unwrap();
     step.step = 1;

@@ -208,6 +208,11 @@ impl FluidParticipant {
                 1,
                 self.solver.penalty_heat_density(),
             ),
+            report.heat.to_field(),
+            {
+                let (lo, hi) = self.solver.temperature_data_bounds();
+                tfsi_protocol::diagnostics::bounds_field(lo, hi)
+            },
         ])
     }
 

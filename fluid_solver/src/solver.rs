@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use tfsi_mesh::io::{Field, PvdWriter};
 use tfsi_mesh::sparse::zeros_written;
 use tfsi_mesh::{Expr, Mesh};
-use tfsi_protocol::FLUID_OUTPUT_FIELDS;
+use tfsi_protocol::{HeatBalance, FLUID_OUTPUT_FIELDS};
 
 use crate::config::{FluidConfig, Linearisation, Scheme, ThermalCondition, VelocityCondition};
 use crate::space::{CellGeometry, Reference, Space, NN, NP};
@@ -134,6 +134,8 @@ pub struct StepReport {
     pub solve_seconds: f64,
     pub energy_seconds: f64,
     pub total_seconds: f64,
+    /// The step's heat balance as the discretisation counts it.
+    pub heat: HeatBalance,
 }
 
 /// A sample of the solution at a point.
@@ -156,6 +158,9 @@ struct State {
     temperature_old: Vec<f64>,
     /// Size of the step that produced the current state (None at the start).
     dt_old: Option<f64>,
+    /// [lowest, highest] of the temperature data so far: the initial field
+    /// and every prescribed boundary temperature (K).
+    temperature_data: (f64, f64),
 }
 
 /// Per-cell mass, stiffness and the two divergence blocks (NP x NN).
@@ -413,6 +418,12 @@ impl FluidSolver {
             velocity,
             pressure: vec![0.0; np],
             temperature_old: temperature.clone(),
+            // A steady solve does not start from its initial field.
+            temperature_data: if config.time.scheme == Scheme::Steady {
+                bounds(&[])
+            } else {
+                bounds(&temperature)
+            },
             temperature,
             dt_old: None,
         };
@@ -445,8 +456,16 @@ impl FluidSolver {
             retired_momentum_lu: RetiredFactors::default(),
             retired_energy_lu: RetiredFactors::default(),
         };
+        let g = solver.fixed_values(&solver.temperature_fixed, initial_time);
+        solver.state.temperature_data = widen(solver.state.temperature_data, &g);
         solver.refresh_outputs();
         Ok(solver)
+    }
+
+    /// [lowest, highest] temperature of the data so far (K): the initial
+    /// field and the prescribed boundary temperatures.
+    pub fn temperature_data_bounds(&self) -> (f64, f64) {
+        self.state.temperature_data
     }
 
     /// Per-node copies of the per-dof state (they differ only on periodic
@@ -574,6 +593,7 @@ impl FluidSolver {
         self.state.velocity_old = v.clone();
         self.state.velocity = v;
         self.state.temperature_old = t.clone();
+        self.state.temperature_data = widen(self.state.temperature_data, &t);
         self.state.temperature = t;
         self.state.dt_old = None;
         self.refresh_outputs();
@@ -917,7 +937,18 @@ impl FluidSolver {
             stored.as_deref(),
             &self.solid_cells(node_penalty, penalty),
         )?;
+        report.heat = self.heat_balance(
+            dt,
+            a0,
+            &velocity,
+            &t_hist,
+            &temperature,
+            penalty,
+            stored.as_deref(),
+            t_new,
+        );
         report.energy_seconds = energy_start.elapsed().as_secs_f64();
+        let g = self.fixed_values(&self.temperature_fixed, t_new);
 
         let old = std::mem::replace(&mut self.state.velocity, velocity);
         self.state.velocity_old = old;
@@ -927,6 +958,7 @@ impl FluidSolver {
         self.state.time = t_new;
         self.state.step = step;
         self.state.dt_old = Some(dt);
+        self.state.temperature_data = widen(self.state.temperature_data, &g);
         self.penalty = node_penalty.clone();
         self.refresh_outputs();
         report.total_seconds = start.elapsed().as_secs_f64();
@@ -1475,6 +1507,170 @@ impl FluidSolver {
         )
     }
 
+    /// The prescribed heat flux into the fluid at time `t` as nodal loads
+    /// (W, or W/m in 2D), on the Line3 facets of heat-flux boundaries.
+    fn heat_flux_load(&self, t: f64) -> Vec<f64> {
+        let s = &self.space;
+        let mut load = vec![0.0; s.n_dofs];
+        let (gx, gw) = (
+            [-(0.6f64).sqrt(), 0.0, (0.6f64).sqrt()],
+            [5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0],
+        );
+        for &(nodes, e) in &self.heat_flux {
+            let p: Vec<[f64; 3]> = nodes.iter().map(|&v| s.mesh.points[v]).collect();
+            for (xi, w) in gx.iter().zip(gw) {
+                let nv = [0.5 * xi * (xi - 1.0), 0.5 * xi * (xi + 1.0), 1.0 - xi * xi];
+                let dn = [xi - 0.5, xi + 0.5, -2.0 * xi];
+                let mut x = [0.0; 3];
+                let mut tangent = [0.0; 2];
+                for a in 0..3 {
+                    for d in 0..2 {
+                        x[d] += nv[a] * p[a][d];
+                        tangent[d] += dn[a] * p[a][d];
+                    }
+                }
+                let ds = (tangent[0] * tangent[0] + tangent[1] * tangent[1]).sqrt();
+                let qv = self.exprs[e].eval(x, t);
+                for a in 0..3 {
+                    load[s.dof_of_node[nodes[a]]] += w * ds * qv * nv[a];
+                }
+            }
+        }
+        load
+    }
+
+    /// The step's heat balance, summed over the domain from the solution
+    /// (all rates in W, or W/m in 2D):
+    ///
+    /// - stored: rho c (the stored fraction) times the time scheme's rate
+    ///   (a0 T - history) / dt;
+    /// - boundary: what the prescribed temperatures and heat fluxes let in
+    ///   (the consistent reaction: the energy equation summed over all its
+    ///   rows, prescribed ones included, minus the other terms) plus the
+    ///   advection through the boundary, -∮ rho c (u·n) T = -∫ rho c (u·∇T
+    ///   + T div u) by the divergence theorem;
+    /// - source: the viscous dissipation;
+    /// - exchanged: minus the penalty heat given to the solid at the dofs
+    ///   it is reported from (those no boundary condition prescribes).
+    ///
+    /// What the equation does not conserve remains: ∫ rho c T div u, the
+    /// heat of the volume a not exactly solenoidal discrete velocity makes.
+    #[allow(clippy::too_many_arguments)]
+    fn heat_balance(
+        &self,
+        dt: f64,
+        a0: f64,
+        velocity: &[f64],
+        t_hist: &[f64],
+        temperature: &[f64],
+        penalty: &PenaltyData,
+        stored: Option<&[f64]>,
+        t_new: f64,
+    ) -> HeatBalance {
+        let s = &self.space;
+        let mat = &self.config.material;
+        let rc = mat.density * mat.specific_heat;
+        let mu = mat.viscosity;
+        let m = a0 / dt;
+        let dissipation = self.config.solver.viscous_dissipation;
+        // Per cell: storage, advection u·∇T, T div u and dissipation.
+        let totals: [f64; 4] = s
+            .cells
+            .par_iter()
+            .zip(&s.geometry)
+            .enumerate()
+            .map(|(ci, (c, g))| {
+                let r = s.reference(ci);
+                let rc_stored = rc * stored.map_or(1.0, |f| f[ci]);
+                let mut out = [0.0; 4];
+                for q in 0..r.n_points {
+                    let (mut w, mut t, mut hq) = ([0.0; 2], 0.0, 0.0);
+                    let mut grad_t = [0.0; 2];
+                    let mut grad_u = [[0.0; 2]; 2];
+                    for a in 0..r.n_nodes {
+                        let na = r.shape[q][a];
+                        let (ua, va) = (velocity[2 * c[a]], velocity[2 * c[a] + 1]);
+                        w[0] += na * ua;
+                        w[1] += na * va;
+                        t += na * temperature[c[a]];
+                        hq += na * t_hist[c[a]];
+                        for d in 0..2 {
+                            grad_t[d] += temperature[c[a]] * g.grad[q][a][d];
+                            grad_u[0][d] += ua * g.grad[q][a][d];
+                            grad_u[1][d] += va * g.grad[q][a][d];
+                        }
+                    }
+                    let jxw = g.jxw[q];
+                    out[0] += jxw * rc_stored * (m * t - hq);
+                    out[1] += jxw * rc * (w[0] * grad_t[0] + w[1] * grad_t[1]);
+                    out[2] += jxw * rc * t * (grad_u[0][0] + grad_u[1][1]);
+                    if dissipation {
+                        let shear = grad_u[0][1] + grad_u[1][0];
+                        out[3] += jxw
+                            * 2.0
+                            * mu
+                            * (grad_u[0][0] * grad_u[0][0]
+                                + grad_u[1][1] * grad_u[1][1]
+                                + 0.5 * shear * shear);
+                    }
+                }
+                out
+            })
+            .reduce(|| [0.0; 4], |a, b| std::array::from_fn(|k| a[k] + b[k]));
+        let [storage, advection, dilatation, dissipated] = totals;
+        if tracing::enabled!(tracing::Level::DEBUG) {
+            let (div_int, div_abs): (f64, f64) = s
+                .cells
+                .iter()
+                .zip(&s.geometry)
+                .enumerate()
+                .map(|(ci, (c, g))| {
+                    let r = s.reference(ci);
+                    let mut out = (0.0, 0.0);
+                    for q in 0..r.n_points {
+                        let mut d = 0.0;
+                        for a in 0..r.n_nodes {
+                            d += velocity[2 * c[a]] * g.grad[q][a][0]
+                                + velocity[2 * c[a] + 1] * g.grad[q][a][1];
+                        }
+                        out.0 += g.jxw[q] * d;
+                        out.1 += g.jxw[q] * d.abs();
+                    }
+                    out
+                })
+                .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+            tracing::debug!(
+                "fluid heat balance: storage {storage:.6e} W, advection {advection:.6e} W, \
+                 rho c T div u {dilatation:.6e} W; div u integral {div_int:.3e}, |div u| integral {div_abs:.3e} m^2/s"
+            );
+        }
+        let eps = self.config.penalty_relaxation_time;
+        let (mut penalty_all, mut penalty_reported) = (0.0, 0.0);
+        if penalty.thermal {
+            for i in 0..s.n_dofs {
+                let h = rc * penalty.weight[i] / eps * (temperature[i] - penalty.temperature[i]);
+                penalty_all += h;
+                if !self.temperature_prescribed[i] {
+                    penalty_reported += h;
+                }
+            }
+        }
+        let neumann: f64 = self.heat_flux_load(t_new).iter().sum();
+        // The energy equation over all rows: storage + advection + penalty
+        // - dissipation - neumann = the reaction at prescribed temperatures
+        // (conduction's rows sum to zero). A prescribed row's penalty is not
+        // heat anyone receives (its equation is replaced): the conduction
+        // the boundary lets in is the reaction without it.
+        let reaction = storage + advection + penalty_all - dissipated - neumann;
+        let conducted = reaction - (penalty_all - penalty_reported) + neumann;
+        HeatBalance {
+            stored: storage,
+            boundary: conducted - advection - dilatation,
+            source: dissipated,
+            exchanged: -penalty_reported,
+        }
+    }
+
     #[allow(clippy::too_many_arguments)]
     fn solve_energy(
         &self,
@@ -1608,31 +1804,7 @@ impl FluidSolver {
         };
         // Loads that do not depend on the assembly: the heat flux into the
         // fluid on Line3 facets and the penalty's rho c w/eps T~.
-        let mut boundary_load = vec![0.0; n];
-        let (gx, gw) = (
-            [-(0.6f64).sqrt(), 0.0, (0.6f64).sqrt()],
-            [5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0],
-        );
-        for &(nodes, e) in &self.heat_flux {
-            let p: Vec<[f64; 3]> = nodes.iter().map(|&v| s.mesh.points[v]).collect();
-            for (xi, w) in gx.iter().zip(gw) {
-                let nv = [0.5 * xi * (xi - 1.0), 0.5 * xi * (xi + 1.0), 1.0 - xi * xi];
-                let dn = [xi - 0.5, xi + 0.5, -2.0 * xi];
-                let mut x = [0.0; 3];
-                let mut t = [0.0; 2];
-                for a in 0..3 {
-                    for d in 0..2 {
-                        x[d] += nv[a] * p[a][d];
-                        t[d] += dn[a] * p[a][d];
-                    }
-                }
-                let ds = (t[0] * t[0] + t[1] * t[1]).sqrt();
-                let qv = self.exprs[e].eval(x, t_new);
-                for a in 0..3 {
-                    boundary_load[s.dof_of_node[nodes[a]]] += w * ds * qv * nv[a];
-                }
-            }
-        }
+        let mut boundary_load = self.heat_flux_load(t_new);
         let diag: Vec<f64> = if penalty.thermal {
             penalty.weight.iter().map(|w| rc * w / eps).collect()
         } else {
@@ -1755,6 +1927,16 @@ fn pattern_mul(s: &Space, values: &[f64], x: &[f64]) -> Vec<f64> {
                 .sum()
         })
         .collect()
+}
+
+/// [lowest, highest] of `values`.
+fn bounds(values: &[f64]) -> (f64, f64) {
+    widen((f64::INFINITY, f64::NEG_INFINITY), values)
+}
+
+/// `b` widened to include `values`.
+fn widen(b: (f64, f64), values: &[f64]) -> (f64, f64) {
+    values.iter().fold(b, |(lo, hi), &v| (lo.min(v), hi.max(v)))
 }
 
 fn norm(v: &[f64]) -> f64 {

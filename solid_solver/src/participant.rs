@@ -145,11 +145,14 @@ impl SolidParticipant {
         };
         let started = std::time::Instant::now();
         let s = self.solver.solve_step(req.dt, &loads)?;
-        let out = vec![
+        let mut out = vec![
             FieldData::new("velocity", dim, s.velocity.clone()),
             FieldData::new("temperature", 1, s.temperature.clone()),
             FieldData::new("displacement", dim, s.displacement.clone()),
         ];
+        let (lo, hi) = self.solver.temperature_data_bounds();
+        out.push(self.solver.heat_balance().to_field());
+        out.push(tfsi_protocol::diagnostics::bounds_field(lo, hi));
         self.last_solve_seconds = started.elapsed().as_secs_f64();
         Ok(out)
     }

@@ -26,6 +26,7 @@ use tfsi_mesh::{CellKind, Expr, Mesh};
 use crate::config::{Analysis, SolidConfig};
 use crate::model::{body_force_vector, boundary_vector, Coefficients, Operators};
 use crate::{wellposed, SolidError};
+use tfsi_protocol::HeatBalance;
 
 /// Loads from outside the solid's own config: the fluid's reaction force
 /// (N, per displacement dof) and heat rate (W, per node).
@@ -87,6 +88,11 @@ pub struct SolidSolver {
     heat_row_scale: f64,
     committed: State,
     trial: Option<State>,
+    /// The heat balance of the last solved step.
+    heat: HeatBalance,
+    /// [lowest, highest] temperature data so far (K): the initial field and
+    /// the prescribed temperatures.
+    temperature_data: (f64, f64),
 }
 
 impl SolidSolver {
@@ -198,13 +204,55 @@ impl SolidSolver {
             factorizations: 0,
             step_factorization: StepFactorization::SymmetricLdlt,
             heat_row_scale: 1.0,
+            temperature_data: (f64::INFINITY, f64::NEG_INFINITY),
             committed,
             trial: None,
+            heat: HeatBalance::default(),
         };
         if solver.config.time.analysis == Analysis::Transient {
             solver.committed.acceleration = solver.initial_acceleration()?;
         }
+        // A steady solve does not start from its initial field.
+        let initial = match solver.config.time.analysis {
+            Analysis::Steady => Vec::new(),
+            _ => solver.committed.temperature.clone(),
+        };
+        solver.widen_temperature_data(&initial, 0.0);
         Ok(solver)
+    }
+
+    /// Widen the temperature data bounds by `values` and the prescribed
+    /// temperatures at time `t`.
+    fn widen_temperature_data(&mut self, values: &[f64], t: f64) {
+        let nd = self.mesh.dim * self.mesh.n_points();
+        let prescribed = self
+            .partition
+            .fixed
+            .iter()
+            .zip(&self.prescribed)
+            .filter(|(dof, _)| **dof >= nd)
+            .map(|(_, (node, e))| e.eval(self.mesh.points[*node], t));
+        let (lo, hi) = values
+            .iter()
+            .copied()
+            .chain(prescribed)
+            .fold(self.temperature_data, |(lo, hi), v| (lo.min(v), hi.max(v)));
+        self.temperature_data = (lo, hi);
+    }
+
+    /// [lowest, highest] temperature of the data so far (K).
+    pub fn temperature_data_bounds(&self) -> (f64, f64) {
+        self.temperature_data
+    }
+
+    /// The heat balance of the last solved step (W, or W/m in 2D): stored =
+    /// the capacity's rate 1ᵀ M_T (T - T_n) / dt, source = the
+    /// thermo-elastic heating T0 ∫ beta div v, exchanged = the external heat
+    /// load, boundary = what the prescribed temperatures and heat fluxes
+    /// let in (the heat rows summed over all dofs: stored - source -
+    /// exchanged, as conduction's rows sum to zero).
+    pub fn heat_balance(&self) -> HeatBalance {
+        self.heat
     }
 
     pub fn mesh(&self) -> &Mesh {
@@ -406,6 +454,10 @@ impl SolidSolver {
                 (v, a)
             }
         };
+        let heat = self.step_heat_balance(dt, &temperature, &velocity, loads);
+        self.heat = heat;
+        self.widen_temperature_data(&[], t);
+        let s = &self.committed;
         self.trial = Some(State {
             step: s.step + 1,
             time: t,
@@ -415,6 +467,46 @@ impl SolidSolver {
             temperature,
         });
         Ok(self.trial.as_ref().expect("just set"))
+    }
+
+    fn step_heat_balance(
+        &self,
+        dt: f64,
+        temperature: &[f64],
+        velocity: &[f64],
+        loads: &ExternalLoads,
+    ) -> HeatBalance {
+        if self.config.time.analysis == Analysis::Steady {
+            let exchanged: f64 = loads.heat.iter().sum();
+            return HeatBalance {
+                stored: 0.0,
+                boundary: -exchanged,
+                source: 0.0,
+                exchanged,
+            };
+        }
+        let ops = &self.operators;
+        let n = self.mesh.n_points();
+        let change: Vec<f64> = temperature
+            .iter()
+            .zip(&self.committed.temperature)
+            .map(|(a, b)| (a - b) / dt)
+            .collect();
+        let mut tmp = vec![0.0; n];
+        csr_mul(&ops.heat_capacity, &change, &mut tmp);
+        let stored: f64 = tmp.iter().sum();
+        // 1ᵀ Gᵀ v = vᵀ (G 1): G 1 per displacement dof.
+        let mut g1 = vec![0.0; velocity.len()];
+        csr_mul(&ops.thermal_stress, &vec![1.0; n], &mut g1);
+        let source = self.coefficients.reference_temperature
+            * g1.iter().zip(velocity).map(|(a, b)| a * b).sum::<f64>();
+        let exchanged: f64 = loads.heat.iter().sum();
+        HeatBalance {
+            stored,
+            boundary: stored - source - exchanged,
+            source,
+            exchanged,
+        }
     }
 
     /// Factorise the step matrix for `dt` unless it already is.

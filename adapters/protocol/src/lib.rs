@@ -7,6 +7,8 @@
 //! - [`keys`]: the key expressions, `tfsi/<run>/<participant>/<operation>`;
 //! - [`network`]: zenoh session setup, loopback-only by default;
 //! - [`participant`]: the [`Participant`] trait and [`serve`] runtime;
+//! - [`diagnostics`]: the optional heat balance and temperature bounds a
+//!   participant reports with each advance;
 //! - [`coordinator`]: [`Coordinator`] and per-participant [`ParticipantHandle`]s.
 //!
 //! Traffic: the participant registers with a query the coordinator answers
@@ -17,6 +19,7 @@
 
 pub mod codec;
 pub mod coordinator;
+pub mod diagnostics;
 pub mod error;
 pub mod keys;
 pub mod messages;
@@ -24,6 +27,7 @@ pub mod network;
 pub mod participant;
 
 pub use coordinator::{Coordinator, CoordinatorOptions, Liveness, ParticipantHandle};
+pub use diagnostics::HeatBalance;
 pub use error::{Operation, ProtocolError};
 pub use messages::{
     expect_field, Ack, AdvanceRequest, AdvanceResponse, CellBlockData, CommitRequest, FieldData,

@@ -31,9 +31,13 @@ use std::time::{Duration, Instant};
 use tfsi_protocol::{AdvanceRequest, AdvanceResponse, FieldData, ParticipantHandle, ProtocolError};
 
 use crate::acceleration::{scale_floor, AccelerationConfig, Accelerator};
-use crate::record::{FieldResidual, IterationRecord, Recorder, StepRecord, StepsCsv};
+use crate::record::{
+    FieldResidual, IterationRecord, Recorder, StepHeat, StepRecord, StepsCsv, TemperatureRange,
+};
 use crate::transfer::heat_load::{HeatDistribution, HeatLoad};
 use crate::transfer::{Transfer, TransferError};
+use tfsi_protocol::diagnostics::bounds_from_fields;
+use tfsi_protocol::HeatBalance;
 
 pub use convergence::{Convergence, Field, History, Trend};
 pub use schedule::{Schedule, StepSlot, UnconvergedPolicy};
@@ -85,6 +89,15 @@ pub enum CouplingError {
         iteration: u32,
         time: f64,
     },
+    #[error("step {step} (t = {time:.6e} s): the {participant}'s temperature is {value:.6e} K at node {node}{at}, below absolute zero: the coupled solution is not physical (see the step's bounds in steps.csv and docs/coupling.md)")]
+    NegativeTemperature {
+        step: u64,
+        time: f64,
+        participant: String,
+        value: f64,
+        node: usize,
+        at: String,
+    },
     #[error("step {step} (t = {time:.6e} s, dt = {dt:.3e} s) did not converge in {iterations} iterations: {field} residual {relative:.2e} relative (tolerance {tolerance:.1e}); {trend}. {advice}")]
     Unconverged {
         step: u64,
@@ -129,7 +142,9 @@ impl CouplingError {
             | CouplingError::NonFinite { .. }
             | CouplingError::Transfer(_) => true,
             CouplingError::Protocol(e) => matches!(e, ProtocolError::Failed { .. }),
-            CouplingError::Record(_) | CouplingError::AtMinDt { .. } => false,
+            CouplingError::Record(_)
+            | CouplingError::AtMinDt { .. }
+            | CouplingError::NegativeTemperature { .. } => false,
         }
     }
 }
@@ -157,6 +172,10 @@ pub struct CouplingSettings {
     pub fluid_specific_heat: f64,
     /// How the penalty heat is spread over the solid nodes.
     pub heat_distribution: HeatDistribution,
+    /// K a temperature may lie outside the data's bounds before the step is
+    /// flagged `out_of_bounds`; None: a thousandth of the data's span (at
+    /// least 1 mK).
+    pub temperature_bounds_tolerance: Option<f64>,
 }
 
 impl CouplingSettings {
@@ -225,6 +244,66 @@ pub struct Coupling<'a> {
     pub solid: &'a mut dyn Peer,
     pub recorder: Option<&'a mut Recorder>,
     pub csv: Option<&'a mut StepsCsv>,
+    /// Node positions of the fluid's and the solid's fields, for messages
+    /// that name a place (empty: nodes are named by index only).
+    pub positions: Positions,
+}
+
+/// Node positions of both participants' fields.
+#[derive(Debug, Clone, Default)]
+pub struct Positions {
+    pub fluid: Vec<[f64; 3]>,
+    pub solid: Vec<[f64; 3]>,
+}
+
+impl Positions {
+    fn describe(points: &[[f64; 3]], node: usize, dim: usize) -> String {
+        points
+            .get(node)
+            .map(|p| {
+                let c: Vec<String> = p[..dim].iter().map(|x| format!("{x:.6e}")).collect();
+                format!(" ({})", c.join(", "))
+            })
+            .unwrap_or_default()
+    }
+}
+
+/// The lowest and highest values of a field, with their nodes.
+#[derive(Debug, Clone, Copy)]
+struct Extremes {
+    min: (f64, usize),
+    max: (f64, usize),
+}
+
+impl Extremes {
+    fn of(values: &[f64]) -> Option<Extremes> {
+        let mut it = values.iter().copied().enumerate();
+        let (i0, v0) = it.next()?;
+        let mut e = Extremes {
+            min: (v0, i0),
+            max: (v0, i0),
+        };
+        for (i, v) in it {
+            if v < e.min.0 {
+                e.min = (v, i);
+            }
+            if v > e.max.0 {
+                e.max = (v, i);
+            }
+        }
+        Some(e)
+    }
+}
+
+/// What the participants said of heat and temperature in a sweep.
+#[derive(Debug, Clone, Default)]
+struct Diagnostics {
+    fluid_heat: Option<HeatBalance>,
+    solid_heat: Option<HeatBalance>,
+    /// The union of the participants' data bounds.
+    data: Option<(f64, f64)>,
+    fluid_temperature: Option<Extremes>,
+    solid_temperature: Option<Extremes>,
 }
 
 fn field<'f>(
@@ -299,6 +378,7 @@ struct Sweep {
     fluid_speed: f64,
     force: Vec<f64>,
     heat: Vec<f64>,
+    diagnostics: Diagnostics,
     timings: BTreeMap<String, f64>,
 }
 
@@ -307,6 +387,7 @@ struct Attempt {
     record: StepRecord,
     state: SolidState,
     history: History,
+    diagnostics: Diagnostics,
 }
 
 /// Where a step's iterations are: its slot and how many were recorded in
@@ -370,6 +451,7 @@ impl Coupling<'_> {
                     } else if a.record.flags.iter().any(|f| f == "uncertain") {
                         summary.uncertain_steps += 1;
                     }
+                    self.refuse_negative_temperature(slot, &a.diagnostics)?;
                     self.commit(slot, a.record, first_iteration > 0, &mut summary)?;
                     schedule.commit(slot, converged);
                     state = a.state;
@@ -429,7 +511,7 @@ impl Coupling<'_> {
                 Err(cause) if history.diverging() => {
                     return Err(CouplingError::Diverged {
                         step: at.slot.step,
-                        time: at.slot.t + at.slot.dt,
+                        time: at.slot.t_end,
                         dt: at.slot.dt,
                         iterations: l,
                         trend: history
@@ -487,7 +569,7 @@ impl Coupling<'_> {
                 rec.iteration(&IterationRecord {
                     step: at.slot.step,
                     iteration: iteration as u64,
-                    time: at.slot.t + at.slot.dt,
+                    time: at.slot.t_end,
                     residuals: residuals.clone(),
                     relaxation: if last { 1.0 } else { accelerator.relaxation() },
                     timings: timings.clone(),
@@ -508,9 +590,18 @@ impl Coupling<'_> {
                 } else if history.error_may_exceed_tolerance() {
                     flags.push("uncertain".to_string());
                 }
+                let d = &sweep.diagnostics;
+                let temperature = self.temperature_range(at.slot, d, &mut flags);
+                let heat = step_heat(d, at.slot.dt);
+                tracing::debug!(
+                    "step {} heat balance (W): fluid {:?}, solid {:?}",
+                    at.slot.step,
+                    d.fluid_heat,
+                    d.solid_heat
+                );
                 let record = StepRecord {
                     step: at.slot.step,
-                    time: at.slot.t + at.slot.dt,
+                    time: at.slot.t_end,
                     iterations: l as u64 + 1,
                     converged,
                     residuals,
@@ -520,6 +611,8 @@ impl Coupling<'_> {
                     dt: at.slot.dt,
                     contraction: history.rate().unwrap_or(f64::NAN),
                     flags,
+                    heat,
+                    temperature,
                 };
                 let (u, t) = g.split_at(s.dim * n_solid);
                 return Ok(Attempt {
@@ -530,6 +623,7 @@ impl Coupling<'_> {
                         displacement: sweep.displacement,
                     },
                     history,
+                    diagnostics: sweep.diagnostics,
                 });
             }
         }
@@ -552,7 +646,7 @@ impl Coupling<'_> {
         let n_solid = y.len() / (dim + 1);
         let n_fluid = self.transfer.n_fluid_dofs();
         let step = slot.step;
-        let t_end = slot.t + slot.dt;
+        let t_end = slot.t_end;
         let fluid_name = self.fluid.name().to_string();
         let solid_name = self.solid.name().to_string();
         let rho = s.fluid_density;
@@ -725,13 +819,136 @@ impl Coupling<'_> {
                 ],
             )?;
         }
+        let union = |a: Option<(f64, f64)>, b: Option<(f64, f64)>| match (a, b) {
+            (Some(a), Some(b)) => Some((a.0.min(b.0), a.1.max(b.1))),
+            (a, None) => a,
+            (None, b) => b,
+        };
+        let diagnostics = Diagnostics {
+            fluid_heat: HeatBalance::from_fields(&fluid_out.outputs),
+            solid_heat: HeatBalance::from_fields(&solid_out.outputs),
+            data: union(
+                bounds_from_fields(&fluid_out.outputs),
+                bounds_from_fields(&solid_out.outputs),
+            ),
+            fluid_temperature: Extremes::of(t_f),
+            solid_temperature: Extremes::of(t_new),
+        };
         Ok(Sweep {
             g: [u_new, t_new].concat(),
             displacement: d_new.to_vec(),
             fluid_speed,
             force,
             heat,
+            diagnostics,
             timings: laps.timings,
+        })
+    }
+
+    /// An accepted state below 0 K ends the run, naming the place.
+    fn refuse_negative_temperature(
+        &self,
+        slot: StepSlot,
+        d: &Diagnostics,
+    ) -> Result<(), CouplingError> {
+        let dim = self.settings.dim;
+        for (participant, extremes, points) in [
+            (
+                self.fluid.name(),
+                d.fluid_temperature,
+                &self.positions.fluid,
+            ),
+            (
+                self.solid.name(),
+                d.solid_temperature,
+                &self.positions.solid,
+            ),
+        ] {
+            if let Some(Extremes {
+                min: (value, node), ..
+            }) = extremes
+            {
+                if value < 0.0 {
+                    return Err(CouplingError::NegativeTemperature {
+                        step: slot.step,
+                        time: slot.t_end,
+                        participant: participant.to_string(),
+                        value,
+                        node,
+                        at: Positions::describe(points, node, dim),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The accepted temperatures' range against the data's bounds; a
+    /// temperature beyond them by more than the tolerance flags the step
+    /// and is logged with its place.
+    fn temperature_range(
+        &self,
+        slot: StepSlot,
+        d: &Diagnostics,
+        flags: &mut Vec<String>,
+    ) -> Option<TemperatureRange> {
+        let both = [
+            (
+                self.fluid.name(),
+                d.fluid_temperature,
+                &self.positions.fluid,
+            ),
+            (
+                self.solid.name(),
+                d.solid_temperature,
+                &self.positions.solid,
+            ),
+        ];
+        let min = both
+            .iter()
+            .filter_map(|b| b.1)
+            .map(|e| e.min.0)
+            .reduce(f64::min)?;
+        let max = both
+            .iter()
+            .filter_map(|b| b.1)
+            .map(|e| e.max.0)
+            .reduce(f64::max)?;
+        let (data_min, data_max) = d.data.unwrap_or((f64::NAN, f64::NAN));
+        if let Some((lo, hi)) = d.data {
+            let tolerance = self
+                .settings
+                .temperature_bounds_tolerance
+                .unwrap_or(1e-3 * (hi - lo).max(1.0));
+            let mut outside = Vec::new();
+            for (name, extremes, points) in both {
+                let Some(e) = extremes else { continue };
+                for ((value, node), bound, below) in [(e.min, lo, true), (e.max, hi, false)] {
+                    let beyond = if below { bound - value } else { value - bound };
+                    if beyond > tolerance {
+                        outside.push(format!(
+                            "{name} {value:.4} K at node {node}{} ({beyond:.3e} K {} the data's {bound})",
+                            Positions::describe(points, node, self.settings.dim),
+                            if below { "below" } else { "above" }
+                        ));
+                    }
+                }
+            }
+            if !outside.is_empty() {
+                flags.push("out_of_bounds".to_string());
+                tracing::warn!(
+                    "step {} (t = {:.6e} s): temperature outside the data's bounds [{lo}, {hi}] K by more than {tolerance:.1e} K: {}",
+                    slot.step,
+                    slot.t_end,
+                    outside.join("; ")
+                );
+            }
+        }
+        Some(TemperatureRange {
+            min,
+            max,
+            data_min,
+            data_max,
         })
     }
 
@@ -746,7 +963,7 @@ impl Coupling<'_> {
         if retried {
             record.flags.push("reduced_dt".into());
         }
-        let t_end = slot.t + slot.dt;
+        let t_end = slot.t_end;
         let commit_started = Instant::now();
         let fluid_commit = self.fluid.commit(slot.step, t_end)?;
         let solid_commit = self.solid.commit(slot.step, t_end)?;
@@ -821,7 +1038,7 @@ impl Coupling<'_> {
         };
         CouplingError::Unconverged {
             step: slot.step,
-            time: slot.t + slot.dt,
+            time: slot.t_end,
             dt: slot.dt,
             iterations: a.record.iterations as usize,
             field,
@@ -833,6 +1050,30 @@ impl Coupling<'_> {
             advice,
         }
     }
+}
+
+/// The step's heat over both participants (J, or J/m in 2D), if both
+/// report their balance.
+fn step_heat(d: &Diagnostics, dt: f64) -> Option<StepHeat> {
+    let (f, s) = (d.fluid_heat?, d.solid_heat?);
+    let magnitude: f64 = [f, s]
+        .iter()
+        .flat_map(|b| [b.stored, b.boundary, b.source, b.exchanged])
+        .map(f64::abs)
+        .sum();
+    let imbalance = f.imbalance() + s.imbalance();
+    Some(StepHeat {
+        stored: dt * (f.stored + s.stored),
+        boundary: dt * (f.boundary + s.boundary),
+        source: dt * (f.source + s.source),
+        exchange_mismatch: dt * (f.exchanged + s.exchanged),
+        imbalance: dt * imbalance,
+        relative: if magnitude > 0.0 {
+            imbalance.abs() / magnitude
+        } else {
+            0.0
+        },
+    })
 }
 
 fn residual_list(residuals: &[FieldResidual]) -> String {

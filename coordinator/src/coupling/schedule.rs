@@ -35,6 +35,10 @@ pub struct Schedule {
     time: f64,
     steps: u64,
     converged_at_dt: usize,
+    /// Time and step count where the current dt began: times are
+    /// anchor + k dt, so that ten steps of 0.1 s end at 1.0 s, not at
+    /// 0.9999999999999999 s.
+    anchor: (f64, u64),
 }
 
 /// One step to attempt.
@@ -45,6 +49,9 @@ pub struct StepSlot {
     /// Start time, s.
     pub t: f64,
     pub dt: f64,
+    /// End time, s: t + dt as the run counts it (the end time itself for
+    /// the last step, anchor + k dt at a constant dt).
+    pub t_end: f64,
 }
 
 impl Schedule {
@@ -57,6 +64,7 @@ impl Schedule {
             time: 0.0,
             steps: 0,
             converged_at_dt: 0,
+            anchor: (0.0, 0),
         }
     }
 
@@ -66,22 +74,32 @@ impl Schedule {
     }
 
     /// The next step, or None at the end time. A remainder within a
-    /// millionth of dt of the end is taken by the step before it, so round-off
-    /// in t never leaves a sliver of a step.
+    /// millionth of dt of dt is a whole step, so round-off in t neither
+    /// leaves a sliver of a step nor changes dt by an ulp.
     pub fn next(&self) -> Option<StepSlot> {
         let remaining = self.end_time - self.time;
         if remaining <= 1e-9 * self.nominal {
             return None;
         }
-        let dt = if remaining <= self.dt * (1.0 + 1e-6) {
-            remaining
-        } else {
+        let dt = if (remaining - self.dt).abs() <= 1e-6 * self.dt || remaining > self.dt {
             self.dt
+        } else {
+            remaining
+        };
+        let step = self.steps + 1;
+        let t_end = if (self.end_time - (self.time + dt)).abs() <= 1e-6 * dt {
+            self.end_time
+        } else if dt == self.dt {
+            let (t0, k0) = self.anchor;
+            t0 + (step - k0) as f64 * dt
+        } else {
+            self.time + dt
         };
         Some(StepSlot {
-            step: self.steps + 1,
+            step,
             t: self.time,
             dt,
+            t_end,
         })
     }
 
@@ -89,24 +107,21 @@ impl Schedule {
     /// converged steps at a reduced dt, double it (up to the nominal dt).
     pub fn commit(&mut self, slot: StepSlot, converged: bool) {
         self.steps = slot.step;
-        self.time = if self.next_is_last(slot) {
-            self.end_time
-        } else {
-            slot.t + slot.dt
-        };
+        self.time = slot.t_end;
         if !converged {
             self.converged_at_dt = 0;
             return;
         }
         self.converged_at_dt += 1;
         if self.dt < self.nominal && self.converged_at_dt >= STEPS_BEFORE_GROWTH {
-            self.dt = (2.0 * self.dt).min(self.nominal);
-            self.converged_at_dt = 0;
+            self.set_dt((2.0 * self.dt).min(self.nominal));
         }
     }
 
-    fn next_is_last(&self, slot: StepSlot) -> bool {
-        (self.end_time - (slot.t + slot.dt)).abs() <= 1e-9 * self.nominal
+    fn set_dt(&mut self, dt: f64) {
+        self.dt = dt;
+        self.converged_at_dt = 0;
+        self.anchor = (self.time, self.steps);
     }
 
     /// Halve the dt of the failed `slot` for another attempt; None when
@@ -116,8 +131,7 @@ impl Schedule {
         if half < self.min_dt * (1.0 - 1e-9) {
             return None;
         }
-        self.dt = half;
-        self.converged_at_dt = 0;
+        self.set_dt(half);
         Some(half)
     }
 
@@ -150,9 +164,12 @@ mod tests {
         let slots = run(&mut Schedule::new(1.0, 5.0, 0.1));
         assert_eq!(slots.len(), 1);
         assert_eq!(slots[0].dt, 1.0);
-        // Ten steps of 0.1 to 1.0 (0.1 * 10 is not 1.0 in binary).
+        // Ten steps of 0.1 to 1.0, each of exactly 0.1 and starting at k 0.1.
         let slots = run(&mut Schedule::new(1.0, 0.1, 0.1));
         assert_eq!(slots.len(), 10);
+        for (k, s) in slots.iter().enumerate() {
+            assert_eq!((s.t, s.dt), (k as f64 * 0.1, 0.1));
+        }
         assert_eq!(Schedule::new(1.0, 0.1, 0.1).nominal_steps(), 10);
     }
 

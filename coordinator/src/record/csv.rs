@@ -30,8 +30,12 @@ impl std::fmt::Display for Num {
 /// Columns: `time,step,iterations,converged`, then per residual field
 /// `residual_<field>_abs,residual_<field>_rel`, then `force_x,force_y`
 /// (`,force_z` in 3D), then `heat_rate`, `dt`, `contraction` (the
-/// estimated contraction rate per iteration) and `flags` (`;`-separated,
-/// see [`StepRecord::flags`]). The residual fields and force
+/// estimated contraction rate per iteration), `flags` (`;`-separated, see
+/// [`StepRecord::flags`]), the heat balance `heat_stored, heat_boundary,
+/// heat_source, heat_exchange_mismatch, heat_imbalance` (J, J/m in 2D) and
+/// `heat_imbalance_rel`, and `temperature_min, temperature_max, data_min,
+/// data_max` (K); NaN where a participant reports nothing. The residual
+/// fields and force
 /// components are those of the first row; later rows must match. Numbers
 /// are written in the shortest form that reads back to the same `f64`;
 /// `converged` is `true` or `false`.
@@ -92,7 +96,11 @@ impl StepsCsv {
                 for c in ["x", "y", "z"].iter().take(step.solid_force.len()) {
                     let _ = write!(self.line, ",force_{c}");
                 }
-                self.line.push_str(",heat_rate,dt,contraction,flags\n");
+                self.line.push_str(
+                    ",heat_rate,dt,contraction,flags,heat_stored,heat_boundary,heat_source,\
+                     heat_exchange_mismatch,heat_imbalance,heat_imbalance_rel,\
+                     temperature_min,temperature_max,data_min,data_max\n",
+                );
                 self.columns = Some((fields, step.solid_force.len()));
             }
             Some((known, n_force)) => {
@@ -125,7 +133,7 @@ impl StepsCsv {
         for &f in &step.solid_force {
             let _ = write!(self.line, ",{}", Num(f));
         }
-        let _ = writeln!(
+        let _ = write!(
             self.line,
             ",{},{},{},{}",
             Num(step.solid_heat),
@@ -133,6 +141,23 @@ impl StepsCsv {
             Num(step.contraction),
             step.flags.join(";")
         );
+        let heat = step.heat.map_or([f64::NAN; 6], |h| {
+            [
+                h.stored,
+                h.boundary,
+                h.source,
+                h.exchange_mismatch,
+                h.imbalance,
+                h.relative,
+            ]
+        });
+        let range = step
+            .temperature
+            .map_or([f64::NAN; 4], |r| [r.min, r.max, r.data_min, r.data_max]);
+        for v in heat.iter().chain(&range) {
+            let _ = write!(self.line, ",{}", Num(*v));
+        }
+        self.line.push('\n');
         // One write per row, straight to the file: a crash keeps whole rows.
         self.file
             .write_all(self.line.as_bytes())

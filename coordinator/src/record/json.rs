@@ -82,9 +82,57 @@ pub struct StepRecord {
     /// What this step's numbers should be read with: `unconverged` (accepted
     /// at `max_iterations`), `uncertain` (converged, but the contraction
     /// rate says the error may exceed the residual), `reduced_dt` (taken at
-    /// a smaller dt after an unconverged attempt).
+    /// a smaller dt after an unconverged attempt), `out_of_bounds` (a
+    /// temperature outside the data's bounds by more than the tolerance).
     #[serde(default)]
     pub flags: Vec<String>,
+    /// The step's heat balance over both participants, if both report one.
+    #[serde(default)]
+    pub heat: Option<StepHeat>,
+    /// The accepted temperatures' range and the data's bounds, K.
+    #[serde(default)]
+    pub temperature: Option<TemperatureRange>,
+}
+
+/// Heat over one step, J (J/m in 2D), summed over both participants as
+/// each one's discretisation counts it (docs/coupling.md, "Heat balance").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StepHeat {
+    /// Change of the heat both store.
+    #[serde(with = "number_or_null")]
+    pub stored: f64,
+    /// Heat in through both participants' boundaries.
+    #[serde(with = "number_or_null")]
+    pub boundary: f64,
+    /// Heat made inside (dissipation, thermo-elastic heating).
+    #[serde(with = "number_or_null")]
+    pub source: f64,
+    /// Heat the solid received minus heat the fluid gave (0 for a
+    /// conservative exchange).
+    #[serde(with = "number_or_null")]
+    pub exchange_mismatch: f64,
+    /// stored − (boundary + source + exchange_mismatch).
+    #[serde(with = "number_or_null")]
+    pub imbalance: f64,
+    /// |imbalance| over the sum of the magnitudes of every participant's
+    /// terms.
+    #[serde(with = "number_or_null")]
+    pub relative: f64,
+}
+
+/// The accepted temperatures of a step against the bounds of the data.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TemperatureRange {
+    #[serde(with = "number_or_null")]
+    pub min: f64,
+    #[serde(with = "number_or_null")]
+    pub max: f64,
+    /// Lowest and highest initial or prescribed temperature of either
+    /// participant so far (NaN where neither reports them).
+    #[serde(with = "number_or_null")]
+    pub data_min: f64,
+    #[serde(with = "number_or_null")]
+    pub data_max: f64,
 }
 
 /// JSON schema of [`IterationRecord`] (schema name `tfsi.IterationRecord`).
@@ -159,7 +207,29 @@ pub const STEP_SCHEMA: &str = r#"{
     },
     "dt": {"type": ["number", "null"], "description": "step size, s"},
     "contraction": {"type": ["number", "null"], "description": "estimated contraction rate per iteration"},
-    "flags": {"type": "array", "items": {"type": "string"}, "description": "unconverged, uncertain, reduced_dt"}
+    "flags": {"type": "array", "items": {"type": "string"}, "description": "unconverged, uncertain, reduced_dt, out_of_bounds"},
+    "heat": {
+      "type": ["object", "null"],
+      "description": "heat over the step, J (J/m in 2D), both participants",
+      "properties": {
+        "stored": {"type": ["number", "null"]},
+        "boundary": {"type": ["number", "null"]},
+        "source": {"type": ["number", "null"]},
+        "exchange_mismatch": {"type": ["number", "null"]},
+        "imbalance": {"type": ["number", "null"]},
+        "relative": {"type": ["number", "null"]}
+      }
+    },
+    "temperature": {
+      "type": ["object", "null"],
+      "description": "accepted temperatures against the data's bounds, K",
+      "properties": {
+        "min": {"type": ["number", "null"]},
+        "max": {"type": ["number", "null"]},
+        "data_min": {"type": ["number", "null"]},
+        "data_max": {"type": ["number", "null"]}
+      }
+    }
   }
 }"#;
 

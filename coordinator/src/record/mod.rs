@@ -99,7 +99,10 @@ mod writer;
 use std::path::{Path, PathBuf};
 
 pub use csv::StepsCsv;
-pub use json::{FieldResidual, IterationRecord, StepRecord, ITERATION_SCHEMA, STEP_SCHEMA};
+pub use json::{
+    FieldResidual, IterationRecord, StepHeat, StepRecord, TemperatureRange, ITERATION_SCHEMA,
+    STEP_SCHEMA,
+};
 pub use reader::{FieldFrame, MeshFrame, RunRecord, Truncation};
 pub use replay::{export_vtu, field_set, summary};
 pub use writer::{Durability, Recorder};

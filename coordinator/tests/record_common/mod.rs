@@ -193,6 +193,20 @@ pub fn write_run(dir: &Path, stop_after: Option<usize>) -> (Run, Option<Recorder
             } else {
                 vec!["unconverged".into()]
             },
+            heat: Some(tfsi_coordinator::record::StepHeat {
+                stored: 1.5,
+                boundary: 1.0,
+                source: 0.25,
+                exchange_mismatch: 1e-17,
+                imbalance: 0.25,
+                relative: 0.1,
+            }),
+            temperature: Some(tfsi_coordinator::record::TemperatureRange {
+                min: 273.0,
+                max: 283.5,
+                data_min: 273.0,
+                data_max: 283.0,
+            }),
         };
         rec.step(&step_record).unwrap();
         csv.append(&step_record).unwrap();
