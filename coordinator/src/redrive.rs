@@ -828,39 +828,75 @@ impl<'r> TransferredInputs<'r> {
             .iter()
             .map(|s| (s.step, s.iterations))
             .collect();
+        // The dt each iteration solved with: a change within a step starts
+        // a new attempt at it (`on_unconverged = "reduce_dt"`).
+        let dt_of: BTreeMap<(u64, u64), u64> = record
+            .iterations
+            .iter()
+            .map(|it| ((it.step, it.iteration), it.dt.to_bits()))
+            .collect();
+        let fluid_speed = |step: u64, iteration: u64| -> Result<f64, RedriveError> {
+            let u = &field_set(record, "fluid", step, iteration, &["velocity"])?[0].values;
+            Ok(u.chunks_exact(dim)
+                .map(|c| c.iter().map(|x| x * x).sum::<f64>().sqrt())
+                .fold(0.0, f64::max))
+        };
         let mut k = 0;
         while k < all.len() {
             let step = all[k].0;
-            accelerator.start_step();
-            let (mut y, mut displacement) = state.clone();
+            let mut first_attempt = true;
             let mut l = 0u64;
+            let mut attempt_end = (state.clone(), 0u64);
             while k < all.len() && all[k].0 == step {
-                if all[k].1 != l {
-                    return Err(setup(format!(
-                        "step {step}: iteration {} recorded where {l} was expected; a gap cannot be re-driven",
-                        all[k].1
-                    )));
-                }
-                iterates.insert((step, l), (y.clone(), displacement.clone()));
-                let g = [get(step, l, "velocity")?, get(step, l, "temperature")?].concat();
-                let d = get(step, l, "displacement")?;
-                let last = k + 1 == all.len() || all[k + 1].0 != step;
-                // As the coupling loop: the geometry follows the accelerated
-                // iterate (secondary data).
-                if last {
-                    y = g;
-                    displacement = d;
+                // One attempt: its iterations share a dt.
+                let dt = dt_of.get(&all[k]).copied();
+                if first_attempt {
+                    accelerator.start_step();
                 } else {
-                    (y, displacement) = accelerator.next_with_secondary(&y, &g, &displacement, &d);
+                    accelerator.restart_step();
                 }
-                l += 1;
-                k += 1;
+                first_attempt = false;
+                let (mut y, mut displacement) = state.clone();
+                let mut n = 0u64;
+                while k < all.len() && all[k].0 == step && dt_of.get(&all[k]).copied() == dt {
+                    if all[k].1 != l {
+                        return Err(setup(format!(
+                            "step {step}: iteration {} recorded where {l} was expected; a gap cannot be re-driven",
+                            all[k].1
+                        )));
+                    }
+                    if n == 0 {
+                        // As the coupling loop: the velocity's scale is the
+                        // fluid's largest speed of the attempt's first sweep.
+                        accelerator.set_scale_floors(&[fluid_speed(step, l)?, 0.0]);
+                    }
+                    iterates.insert((step, l), (y.clone(), displacement.clone()));
+                    let g = [get(step, l, "velocity")?, get(step, l, "temperature")?].concat();
+                    let d = get(step, l, "displacement")?;
+                    let last = k + 1 == all.len()
+                        || all[k + 1].0 != step
+                        || dt_of.get(&all[k + 1]).copied() != dt;
+                    // As the coupling loop: the geometry follows the
+                    // accelerated iterate (secondary data).
+                    if last {
+                        y = g;
+                        displacement = d;
+                    } else {
+                        (y, displacement) =
+                            accelerator.next_with_secondary(&y, &g, &displacement, &d);
+                    }
+                    l += 1;
+                    n += 1;
+                    k += 1;
+                }
+                attempt_end = ((y, displacement), n);
             }
-            if accepted.get(&step) == Some(&l) {
+            let ((y, displacement), n) = attempt_end;
+            if accepted.get(&step) == Some(&n) {
                 state = (y, displacement);
             } else if k < all.len() {
                 return Err(setup(format!(
-                    "step {step} has {l} recorded iterations but no accepted-step record for them"
+                    "step {step} has {l} recorded iterations but no accepted-step record for its last {n}"
                 )));
             }
         }

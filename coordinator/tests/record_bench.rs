@@ -23,6 +23,7 @@ fn iteration_record(step: u64, iteration: u64) -> IterationRecord {
         relaxation: 0.5,
         timings: BTreeMap::from([("fluid".into(), 1.0), ("solid".into(), 0.5)]),
         converged: false,
+        dt: 0.1,
     }
 }
 

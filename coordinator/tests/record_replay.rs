@@ -85,7 +85,9 @@ fn summary_table_matches_steps_csv() {
     assert_eq!(
         csv_header.lines().next().unwrap(),
         "time,step,iterations,converged,residual_displacement_abs,residual_displacement_rel,\
-         residual_temperature_abs,residual_temperature_rel,force_x,force_y,heat_rate"
+         residual_temperature_abs,residual_temperature_rel,force_x,force_y,heat_rate,dt,\
+         contraction,flags,heat_stored,heat_boundary,heat_source,heat_exchange_mismatch,\
+         heat_imbalance,heat_imbalance_rel,temperature_min,temperature_max,data_min,data_max"
     );
     for ((c, t), s) in csv.iter().zip(&table).zip(&run.steps) {
         // steps.csv is exact: it parses back to the recorded numbers.
@@ -111,6 +113,8 @@ fn summary_table_matches_steps_csv() {
             match name.as_str() {
                 "step" | "iterations" => assert_eq!(shown, value),
                 "converged" => assert_eq!(shown == "yes", value == "true", "{name}"),
+                "flags" if value.is_empty() => assert_eq!(shown, "-"),
+                "flags" => assert_eq!(shown, value),
                 _ => assert!(
                     shows(shown, value.parse().unwrap()),
                     "step {} {name}: summary {shown}, csv {value}",
@@ -169,7 +173,10 @@ fn steps_csv_numbers_read_back_exactly_and_stay_short() {
     csv.append(&step).unwrap();
     let rows = read_csv(&path);
     let text = std::fs::read_to_string(&path).unwrap();
-    assert!(text.len() < 400, "{text}");
+    // Two rows of shortest-form numbers (and NaN for the heat and bounds a
+    // hand-made record leaves out) after the header.
+    let header = text.lines().next().unwrap().len();
+    assert!(text.len() < header + 2 * 150, "{text}");
     let num = |r: &BTreeMap<String, String>, k: &str| r[k].parse::<f64>().unwrap().to_bits();
     assert_eq!(num(&rows[0], "time"), 1e-9f64.to_bits());
     assert_eq!(

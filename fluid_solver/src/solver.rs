@@ -194,6 +194,9 @@ pub struct FluidSolver {
     saved: Option<State>,
     /// The last step's penalty data, per mesh node.
     penalty: PenaltyData,
+    /// The last step's penalty heat density rho c (T - T~) / eps per dof
+    /// (W/m^3), from the energy's departure from T~.
+    penalty_heat: Vec<f64>,
     /// Solid fraction for outputs when the coupling supplies it.
     solid_fraction_override: Option<Vec<f64>>,
     /// Prescribed by a BC: velocity per (component, dof) at `c * n_dofs + dof`,
@@ -445,6 +448,7 @@ impl FluidSolver {
             state,
             saved: None,
             penalty,
+            penalty_heat: vec![0.0; n],
             solid_fraction_override: None,
             velocity_prescribed,
             temperature_prescribed,
@@ -708,21 +712,17 @@ impl FluidSolver {
     }
 
     /// Penalty heat density rho c (T_i - T~_i) / eps per node (heat into the
-    /// solid per unit overlap volume, W/m^3); zero outside the solid.
+    /// solid per unit overlap volume, W/m^3); zero outside the solid and at
+    /// prescribed dofs. Computed from the energy's departure from T~, not
+    /// from the two temperatures, whose difference is below their rounding.
     pub fn penalty_heat_density(&self) -> Vec<f64> {
-        let m = &self.config.material;
-        let eps = self.config.penalty_relaxation_time;
         self.penalty
             .weight
             .iter()
             .enumerate()
             .map(|(i, &w)| {
-                let prescribed = self.temperature_prescribed[self.space.dof_of_node[i]];
-                if w > 0.0 && self.penalty.thermal && !prescribed {
-                    m.density
-                        * m.specific_heat
-                        * (self.out_temperature[i] - self.penalty.temperature[i])
-                        / eps
+                if w > 0.0 {
+                    self.penalty_heat[self.space.dof_of_node[i]]
                 } else {
                     0.0
                 }
@@ -926,7 +926,7 @@ impl FluidSolver {
         let energy_start = Instant::now();
         let t_hist = history(&self.state.temperature, &self.state.temperature_old);
         let stored = self.stored_heat_fraction(node_penalty, penalty);
-        let temperature = self.solve_energy(
+        let Departure { temperature, theta } = self.solve_energy(
             step,
             t_new,
             dt,
@@ -937,6 +937,19 @@ impl FluidSolver {
             stored.as_deref(),
             &self.solid_cells(node_penalty, penalty),
         )?;
+        // The penalty's heat density per dof, from the departure.
+        let rc_eps = self.config.material.density * self.config.material.specific_heat
+            / self.config.penalty_relaxation_time;
+        let penalty_heat: Vec<f64> = (0..self.space.n_dofs)
+            .map(|i| {
+                let acts = penalty.thermal && penalty.weight[i] > 0.0;
+                if acts && !self.temperature_prescribed[i] {
+                    rc_eps * theta[i]
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         report.heat = self.heat_balance(
             dt,
             a0,
@@ -944,8 +957,8 @@ impl FluidSolver {
             &t_hist,
             &temperature,
             penalty,
+            &penalty_heat,
             stored.as_deref(),
-            t_new,
         );
         report.energy_seconds = energy_start.elapsed().as_secs_f64();
         let g = self.fixed_values(&self.temperature_fixed, t_new);
@@ -960,6 +973,7 @@ impl FluidSolver {
         self.state.dt_old = Some(dt);
         self.state.temperature_data = widen(self.state.temperature_data, &g);
         self.penalty = node_penalty.clone();
+        self.penalty_heat = penalty_heat;
         self.refresh_outputs();
         report.total_seconds = start.elapsed().as_secs_f64();
         Ok(report)
@@ -1550,8 +1564,9 @@ impl FluidSolver {
     ///   advection through the boundary, -∮ rho c (u·n) T = -∫ rho c (u·∇T
     ///   + T div u) by the divergence theorem;
     /// - source: the viscous dissipation;
-    /// - exchanged: minus the penalty heat given to the solid at the dofs
-    ///   it is reported from (those no boundary condition prescribes).
+    /// - exchanged: minus the penalty heat given to the solid (`penalty_heat`
+    ///   per dof, W/m^3, zero where a boundary condition prescribes the
+    ///   temperature).
     ///
     /// What the equation does not conserve remains: ∫ rho c T div u, the
     /// heat of the volume a not exactly solenoidal discrete velocity makes.
@@ -1564,8 +1579,8 @@ impl FluidSolver {
         t_hist: &[f64],
         temperature: &[f64],
         penalty: &PenaltyData,
+        penalty_heat: &[f64],
         stored: Option<&[f64]>,
-        t_new: f64,
     ) -> HeatBalance {
         let s = &self.space;
         let mat = &self.config.material;
@@ -1644,25 +1659,19 @@ impl FluidSolver {
                  rho c T div u {dilatation:.6e} W; div u integral {div_int:.3e}, |div u| integral {div_abs:.3e} m^2/s"
             );
         }
-        let eps = self.config.penalty_relaxation_time;
-        let (mut penalty_all, mut penalty_reported) = (0.0, 0.0);
-        if penalty.thermal {
-            for i in 0..s.n_dofs {
-                let h = rc * penalty.weight[i] / eps * (temperature[i] - penalty.temperature[i]);
-                penalty_all += h;
-                if !self.temperature_prescribed[i] {
-                    penalty_reported += h;
-                }
-            }
-        }
-        let neumann: f64 = self.heat_flux_load(t_new).iter().sum();
-        // The energy equation over all rows: storage + advection + penalty
-        // - dissipation - neumann = the reaction at prescribed temperatures
-        // (conduction's rows sum to zero). A prescribed row's penalty is not
-        // heat anyone receives (its equation is replaced): the conduction
-        // the boundary lets in is the reaction without it.
-        let reaction = storage + advection + penalty_all - dissipated - neumann;
-        let conducted = reaction - (penalty_all - penalty_reported) + neumann;
+        // The heat given to the solid, w_i q_i summed; a prescribed dof's
+        // penalty is not heat anyone receives (its equation is replaced).
+        let penalty_reported: f64 = penalty
+            .weight
+            .iter()
+            .zip(penalty_heat)
+            .map(|(w, q)| w * q)
+            .sum();
+        // The energy equation summed over its rows: storage + advection +
+        // penalty - dissipation = the heat flux and the reaction at
+        // prescribed temperatures (conduction's rows sum to zero): what the
+        // boundary lets in by conduction.
+        let conducted = storage + advection + penalty_reported - dissipated;
         HeatBalance {
             stored: storage,
             boundary: conducted - advection - dilatation,
@@ -1683,7 +1692,7 @@ impl FluidSolver {
         penalty: &PenaltyData,
         stored: Option<&[f64]>,
         solid_cell: &[bool],
-    ) -> Result<Vec<f64>, FluidError> {
+    ) -> Result<Departure, FluidError> {
         let s = &self.space;
         let n = s.n_dofs;
         let mat = &self.config.material;
@@ -1802,20 +1811,43 @@ impl FluidSolver {
             }
             (values, b)
         };
-        // Loads that do not depend on the assembly: the heat flux into the
-        // fluid on Line3 facets and the penalty's rho c w/eps T~.
-        let mut boundary_load = self.heat_flux_load(t_new);
+        // The load that does not depend on the assembly: the heat flux into
+        // the fluid on Line3 facets.
+        let boundary_load = self.heat_flux_load(t_new);
         let diag: Vec<f64> = if penalty.thermal {
             penalty.weight.iter().map(|w| rc * w / eps).collect()
         } else {
             vec![0.0; n]
         };
-        for i in 0..n {
-            boundary_load[i] += diag[i] * penalty.temperature[i];
-        }
         let g = self.fixed_values(&self.temperature_fixed, t_new);
-        let solve = |(values, mut b): (Vec<f64>, Vec<f64>)| -> Result<Vec<f64>, FluidError> {
-            b.iter_mut().zip(&boundary_load).for_each(|(x, l)| *x += l);
+        // The unknown is the departure theta = T - base from a base that is
+        // the target T~ where the penalty acts (the prescribed value at
+        // prescribed dofs, the last temperature elsewhere). There theta is
+        // eps q / (rho c): about 1e-7 K under a 1e5 W/m^3 heat density at
+        // eps = 1e-6 s, far below the 6e-14 K resolution of a 300 K number,
+        // so q = rho c theta / eps is exact to theta's own precision, where
+        // rho c (T - T~) / eps would carry T's rounding times 4e12 (relative
+        // noise 1e-6 on benchmark 3.1, which the coupling's residual then
+        // cannot get below). The penalty drops out of the right-hand side:
+        // D (T~ - base) = 0.
+        let mut base: Vec<f64> = (0..n)
+            .map(|i| {
+                if diag[i] > 0.0 {
+                    penalty.temperature[i]
+                } else {
+                    self.state.temperature[i]
+                }
+            })
+            .collect();
+        for (&d, &v) in self.energy.fixed.iter().zip(&g) {
+            base[d] = v;
+        }
+        let theta_fixed = vec![0.0; g.len()];
+        let solve = |(values, b): (Vec<f64>, Vec<f64>)| -> Result<Departure, FluidError> {
+            let base_load = pattern_mul(s, &values, &base);
+            let b: Vec<f64> = (0..n)
+                .map(|i| b[i] + boundary_load[i] - base_load[i])
+                .collect();
             let blocks = Blocks {
                 node: &values,
                 diag: &diag,
@@ -1825,7 +1857,7 @@ impl FluidSolver {
             };
             let sys = &self.energy;
             let values = sys.values(&blocks);
-            let rhs = sys.reduced_rhs(&blocks, &b, &g);
+            let rhs = sys.reduced_rhs(&blocks, &b, &theta_fixed);
             let lu = sys
                 .factor(&values, self.retired_energy_lu.take())
                 .map_err(|reason| FluidError::Solve {
@@ -1842,9 +1874,8 @@ impl FluidSolver {
             let mut delta = sys.residual(&values, &rhs, &sol);
             lu.solve_in_place(&mut delta);
             sol.iter_mut().zip(&delta).for_each(|(x, d)| *x += d);
-            let rhs = sol;
             self.retired_energy_lu.put(lu);
-            if rhs.iter().any(|v| !v.is_finite()) {
+            if sol.iter().any(|v| !v.is_finite()) {
                 return Err(FluidError::Diverged {
                     step,
                     time: t_new,
@@ -1852,9 +1883,12 @@ impl FluidSolver {
                     reason: "is not finite after the linear solve".into(),
                 });
             }
-            let mut t = vec![0.0; n];
-            sys.expand(&rhs, &g, &mut t);
-            Ok(t)
+            let mut theta = vec![0.0; n];
+            sys.expand(&sol, &theta_fixed, &mut theta);
+            Ok(Departure {
+                temperature: base.iter().zip(&theta).map(|(b, t)| b + t).collect(),
+                theta,
+            })
         };
         let predicted = solve(assemble(None))?;
         if !self.config.solver.discontinuity_capturing {
@@ -1863,8 +1897,17 @@ impl FluidSolver {
         // One corrector with the conductivity the predictor's residual asks
         // for: deterministic, twice the energy's cost, and no nonlinear
         // iteration whose convergence would need judging.
-        solve(assemble(Some(&predicted)))
+        solve(assemble(Some(&predicted.temperature)))
     }
+}
+
+/// The energy's solution and its departure from the penalty's target.
+struct Departure {
+    /// Per dof, K.
+    temperature: Vec<f64>,
+    /// T - T~ where the penalty acts (and T - base elsewhere), K, to the
+    /// precision of the departure itself.
+    theta: Vec<f64>,
 }
 
 /// Isotropic discontinuity-capturing conductivity (W/(m K)) at a point where

@@ -574,6 +574,7 @@ impl Coupling<'_> {
                     relaxation: if last { 1.0 } else { accelerator.relaxation() },
                     timings: timings.clone(),
                     converged,
+                    dt: at.slot.dt,
                 })?;
             }
             for (k, v) in &timings {

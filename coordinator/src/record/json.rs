@@ -47,6 +47,11 @@ pub struct IterationRecord {
     pub timings: BTreeMap<String, f64>,
     /// Whether this iteration met the tolerance.
     pub converged: bool,
+    /// The step size this iteration solved with, s: a step repeated with a
+    /// smaller dt (`on_unconverged = "reduce_dt"`) continues the numbering
+    /// of its iterations at the new dt (NaN in records that predate it).
+    #[serde(with = "number_or_null", default = "nan")]
+    pub dt: f64,
 }
 
 /// One accepted time step, as recorded on `/tfsi/step` and in `steps.csv`.
@@ -165,7 +170,8 @@ pub const ITERATION_SCHEMA: &str = r#"{
       "description": "wall-clock seconds per phase",
       "additionalProperties": {"type": ["number", "null"]}
     },
-    "converged": {"type": "boolean"}
+    "converged": {"type": "boolean"},
+    "dt": {"type": ["number", "null"], "description": "step size of this attempt, s"}
   }
 }"#;
 

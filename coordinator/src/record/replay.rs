@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use tfsi_mesh::io::{Field, Location, PvdWriter};
 
 use super::reader::{FieldFrame, RunRecord};
-use super::RecordError;
+use super::{RecordError, StepRecord};
 
 /// Function-space names whose values live on cells, not points.
 const CELL_SPACES: [&str; 5] = ["P0", "DG0", "Q0", "cell", "FV"];
@@ -93,6 +93,7 @@ pub fn summary(record: &RunRecord) -> String {
         header.push(format!("force_{c}"));
     }
     header.push("heat_rate".to_string());
+    header.extend(STEP_COLUMNS.iter().map(|c| c.to_string()));
     for p in &phases {
         header.push(format!("seconds_{p}"));
     }
@@ -122,6 +123,7 @@ pub fn summary(record: &RunRecord) -> String {
             );
         }
         row.push(format!("{:.4e}", s.solid_heat));
+        row.extend(step_columns(s));
         for p in &phases {
             row.push(s.timings.get(*p).map_or_else(dash, |t| format!("{t:.4e}")));
         }
@@ -176,6 +178,50 @@ fn push_table(out: &mut String, rows: &[Vec<String>]) {
             .collect();
         let _ = writeln!(out, "{}", line.join("  "));
     }
+}
+
+/// The columns after `heat_rate`, as steps.csv has them.
+const STEP_COLUMNS: [&str; 13] = [
+    "dt",
+    "contraction",
+    "flags",
+    "heat_stored",
+    "heat_boundary",
+    "heat_source",
+    "heat_exchange_mismatch",
+    "heat_imbalance",
+    "heat_imbalance_rel",
+    "temperature_min",
+    "temperature_max",
+    "data_min",
+    "data_max",
+];
+
+fn step_columns(s: &StepRecord) -> Vec<String> {
+    let heat = s.heat.map_or([f64::NAN; 6], |h| {
+        [
+            h.stored,
+            h.boundary,
+            h.source,
+            h.exchange_mismatch,
+            h.imbalance,
+            h.relative,
+        ]
+    });
+    let range = s
+        .temperature
+        .map_or([f64::NAN; 4], |r| [r.min, r.max, r.data_min, r.data_max]);
+    let number = |v: f64| format!("{v:.4e}");
+    let mut out = vec![number(s.dt), number(s.contraction), {
+        let f = s.flags.join(";");
+        if f.is_empty() {
+            "-".to_string()
+        } else {
+            f
+        }
+    }];
+    out.extend(heat.iter().chain(&range).map(|&v| number(v)));
+    out
 }
 
 /// Write, for every participant with a mesh, a time series

@@ -171,6 +171,7 @@ pub fn write_run(dir: &Path, stop_after: Option<usize>) -> (Run, Option<Recorder
                 relaxation: 0.5 + 0.1 * it as f64,
                 timings,
                 converged,
+                dt: 0.1,
             };
             rec.iteration(&record).unwrap();
             run.iteration_ends.push(len());
