@@ -328,6 +328,9 @@ impl CaseConfig {
                 return Err(format!("`{key}` must be positive (s), got {v}"));
             }
         }
+        if self.interface_heat_exchange() && self.fluid_backend() != "builtin" {
+            return Err("`fluid.overlap.heat_exchange = \"interface\"` is the built-in fluid's; the OpenFOAM backend exchanges heat by the volume penalty (remove the key or set `backend = \"builtin\"`)".into());
+        }
         match self.fluid.get("backend").and_then(|v| v.as_str()) {
             Some("builtin") | Some("openfoam") | None => {}
             Some(other) => {
@@ -337,6 +340,17 @@ impl CaseConfig {
             }
         }
         Ok(())
+    }
+
+    /// Whether the fluid exchanges heat through the solid's wetted boundary
+    /// (`[fluid.overlap] heat_exchange = "interface"`) instead of by the
+    /// volume penalty.
+    pub fn interface_heat_exchange(&self) -> bool {
+        self.fluid
+            .get("overlap")
+            .and_then(|o| o.get("heat_exchange"))
+            .and_then(|v| v.as_str())
+            == Some("interface")
     }
 
     /// The fluid backend (default: the built-in solver).

@@ -174,6 +174,18 @@ pub fn prepare(config_path: &Path, output: Option<&Path>) -> Result<Prepared, Up
             "`fluid.overlap.heat_storage = false` and `solid.overlap.subtract_heat_capacity = true` both remove the water's heat storage in the overlap; keep one".into(),
         ));
     }
+    // With the interface heat exchange the water inside the solid neither
+    // conducts nor stores heat: the solid keeps its own conductivity.
+    if config.interface_heat_exchange() {
+        if flag(&solid, &["overlap", "subtract_conduction"]) == Some(true) {
+            return Err(UpError::Case(
+                "`solid.overlap.subtract_conduction = true` subtracts the water's conduction in the overlap, but with `fluid.overlap.heat_exchange = \"interface\"` the water does not conduct there; remove it".into(),
+            ));
+        }
+        if let Some(toml::Value::Table(overlap)) = solid.get_mut("overlap") {
+            overlap.insert("subtract_conduction".into(), false.into());
+        }
+    }
     let solid_config = dir.join("solid.toml");
     write_toml(&solid_config, &solid)?;
 
@@ -607,6 +619,7 @@ fn drive(
         fluid_density,
         fluid_specific_heat,
         heat_distribution: cfg.coupling.heat_distribution,
+        interface_heat: cfg.interface_heat_exchange(),
         temperature_bounds_tolerance: cfg.coupling.temperature_bounds_tolerance,
     };
     let bar = progress_bar(settings.nominal_steps(), quiet);

@@ -141,6 +141,7 @@ impl Case {
                 fluid_density: 1000.0,
                 fluid_specific_heat: 4200.0,
                 heat_distribution: HeatDistribution::default(),
+                interface_heat: false,
                 temperature_bounds_tolerance: None,
             },
             lambda_per_second,

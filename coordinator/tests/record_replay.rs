@@ -87,7 +87,8 @@ fn summary_table_matches_steps_csv() {
         "time,step,iterations,converged,residual_displacement_abs,residual_displacement_rel,\
          residual_temperature_abs,residual_temperature_rel,force_x,force_y,heat_rate,dt,\
          contraction,flags,heat_stored,heat_boundary,heat_source,heat_exchange_mismatch,\
-         heat_imbalance,heat_imbalance_rel,temperature_min,temperature_max,data_min,data_max"
+         heat_imbalance,heat_imbalance_rel,fluid_temperature_min,fluid_temperature_max,\
+         solid_temperature_min,solid_temperature_max,data_min,data_max"
     );
     for ((c, t), s) in csv.iter().zip(&table).zip(&run.steps) {
         // steps.csv is exact: it parses back to the recorded numbers.

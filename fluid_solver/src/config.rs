@@ -109,6 +109,12 @@ pub struct SolverSettings {
     pub discontinuity_capturing: bool,
     /// Include sigma : grad u = 2 mu eps(u) : eps(u) as a heat source.
     pub viscous_dissipation: bool,
+    /// Grad-div stabilisation gamma int (div u)(div v) in the momentum
+    /// equations (Pa s; 0 = off). Consistent (zero for a solenoidal
+    /// velocity); it makes the Taylor-Hood velocity closer to pointwise
+    /// solenoidal, whose divergence the energy's advective form otherwise
+    /// turns into heat.
+    pub grad_div: f64,
 }
 
 impl Default for SolverSettings {
@@ -125,6 +131,7 @@ impl Default for SolverSettings {
             momentum_supg: false,
             discontinuity_capturing: false,
             viscous_dissipation: true,
+            grad_div: 0.0,
         }
     }
 }
@@ -235,10 +242,40 @@ pub struct OverlapSettings {
     /// fight the penalty the same way) and refuses `true`.
     #[serde(default)]
     pub solid_dilatation: bool,
+    /// How heat crosses between the fluid and the solid (see [`HeatExchange`]).
+    #[serde(default)]
+    pub heat_exchange: HeatExchange,
+    /// `heat_exchange = "interface"`: the penalty gamma of the interface
+    /// condition T_f = T_s, whose coefficient is gamma k_f / h with h the
+    /// cut cell's node spacing (dimensionless). The condition's error is of
+    /// order h / gamma: a contact resistance of h / (gamma k_f).
+    #[serde(default = "default_interface_penalty")]
+    pub interface_penalty: f64,
+}
+
+/// How heat crosses between the fluid and an immersed solid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HeatExchange {
+    /// The paper's: the energy equation on the whole grid, its temperature
+    /// pinned to the solid's by a volume penalty wherever the solid covers
+    /// a function's support; the solid receives the penalty's reaction
+    /// Bᵀ q as a volume load.
+    #[default]
+    Volume,
+    /// Cut cells: the energy equation on the water part of each cell only,
+    /// the condition T_f = T_s imposed on the solid's wetted boundary by a
+    /// penalty, whose flux the solid receives as a boundary load; the
+    /// water inside the solid does not conduct or store heat.
+    Interface,
 }
 
 fn default_heat_storage() -> bool {
     true
+}
+
+fn default_interface_penalty() -> f64 {
+    1000.0
 }
 
 impl Default for OverlapSettings {
@@ -246,6 +283,8 @@ impl Default for OverlapSettings {
         OverlapSettings {
             heat_storage: default_heat_storage(),
             solid_dilatation: false,
+            heat_exchange: HeatExchange::default(),
+            interface_penalty: default_interface_penalty(),
         }
     }
 }
@@ -311,6 +350,15 @@ impl FluidConfig {
         }
         if self.overlap.solid_dilatation {
             return Err("`overlap.solid_dilatation = true` is the OpenFOAM backend's (its collocated pressure needs the solid's dilatation in the overlap's continuity); the built-in fluid keeps div u = 0 there: remove it".to_string());
+        }
+        if !(self.overlap.interface_penalty.is_finite() && self.overlap.interface_penalty > 0.0) {
+            return Err(format!(
+                "`overlap.interface_penalty` must be a positive number, got {}",
+                self.overlap.interface_penalty
+            ));
+        }
+        if self.overlap.heat_exchange == HeatExchange::Interface && !self.overlap.heat_storage {
+            return Err("`overlap.heat_storage = false` is for `heat_exchange = \"volume\"`: with `\"interface\"` the fluid stores heat in its water part only already; remove it".to_string());
         }
         if !self.gravity.iter().all(|g| g.is_finite()) {
             return Err(format!("`gravity` must be finite, got {:?}", self.gravity));

@@ -25,6 +25,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod config;
+pub mod cut;
 pub mod error;
 pub mod obstacle;
 pub mod participant;

@@ -189,6 +189,7 @@ impl FluidParticipant {
         // Before the solve: a fluid that leaves the overlap's heat storage
         // to the solid reads its cells' solid fraction from it.
         self.solver.set_solid_fraction(fraction);
+        self.read_cut(req)?;
         let report = self
             .solver
             .advance(req.dt, &penalty)
@@ -209,11 +210,58 @@ impl FluidParticipant {
                 self.solver.penalty_heat_density(),
             ),
             report.heat.to_field(),
+            FieldData::new(
+                tfsi_protocol::diagnostics::INTERFACE_HEAT_FLUX,
+                1,
+                self.solver.interface_heat_flux().to_vec(),
+            ),
             {
                 let (lo, hi) = self.solver.temperature_data_bounds();
                 tfsi_protocol::diagnostics::bounds_field(lo, hi)
             },
         ])
+    }
+
+    /// The cut cells and the solid's interface temperature of an advance
+    /// (`[overlap] heat_exchange = "interface"`): the cut comes when the
+    /// solid's configuration changes and is kept until the next one.
+    fn read_cut(&mut self, req: &AdvanceRequest) -> Result<(), String> {
+        use tfsi_protocol::diagnostics::{
+            CUT_COVERED, CUT_OVERLAP, INTERFACE_POINTS, INTERFACE_TEMPERATURE,
+        };
+        let get = |name: &str| req.inputs.iter().find(|f| f.name == name);
+        let interface_mode =
+            self.solver.config().overlap.heat_exchange == crate::config::HeatExchange::Interface;
+        if let Some(covered) = get(CUT_COVERED) {
+            let (Some(overlap), Some(points)) = (get(CUT_OVERLAP), get(INTERFACE_POINTS)) else {
+                return Err(format!(
+                    "`{CUT_COVERED}` came without `{CUT_OVERLAP}` and `{INTERFACE_POINTS}`"
+                ));
+            };
+            let m = &self.solver.config().overlap;
+            let cut = crate::cut::CutGeometry::new(
+                self.solver.space(),
+                &crate::cut::CutInput {
+                    covered: &covered.values,
+                    overlap: &overlap.values,
+                    interface: &points.values,
+                },
+                self.solver.config().material.conductivity,
+                m.interface_penalty,
+            )
+            .map_err(|e| e.to_string())?;
+            self.solver.set_cut(Some(cut));
+        } else if interface_mode && self.solver.cut().is_none() {
+            return Err(format!(
+                "`[overlap] heat_exchange = \"interface\"` but the coordinator sent no cut cells (`{CUT_COVERED}`)"
+            ));
+        }
+        if let Some(t) = get(INTERFACE_TEMPERATURE) {
+            self.solver
+                .set_interface_temperature(t.values.clone())
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
     }
 
     fn write(&mut self) -> Result<(), String> {

@@ -15,7 +15,8 @@ use tfsi_mesh::{Expr, Mesh};
 use tfsi_protocol::{HeatBalance, FLUID_OUTPUT_FIELDS};
 
 use crate::config::{FluidConfig, Linearisation, Scheme, ThermalCondition, VelocityCondition};
-use crate::space::{CellGeometry, Reference, Space, NN, NP};
+use crate::cut::{Coverage, CutGeometry};
+use crate::space::{CellGeometry, Point, Reference, Space, NN, NP};
 use crate::system::{
     momentum_nodes, Blocks, Factored, MomentumColumns, ReducedSystem, RetiredFactors, ScalarColumns,
 };
@@ -181,6 +182,8 @@ pub struct FluidSolver {
     mass: Vec<f64>,
     stiffness: Vec<f64>,
     div: [Vec<f64>; 2],
+    /// Grad-div blocks `[c][d]` (`[solver] grad_div` > 0).
+    grad_div: Option<[[Vec<f64>; 2]; 2]>,
     momentum: ReducedSystem,
     energy: ReducedSystem,
     exprs: Vec<Expr>,
@@ -197,6 +200,12 @@ pub struct FluidSolver {
     /// The last step's penalty heat density rho c (T - T~) / eps per dof
     /// (W/m^3), from the energy's departure from T~.
     penalty_heat: Vec<f64>,
+    /// The cut of the grid by the solid (`[overlap] heat_exchange =
+    /// "interface"`), the solid's temperature at its interface points, and
+    /// the last step's heat flux into the solid there (W/m^2).
+    cut: Option<CutGeometry>,
+    interface_temperature: Vec<f64>,
+    interface_flux: Vec<f64>,
     /// Solid fraction for outputs when the coupling supplies it.
     solid_fraction_override: Option<Vec<f64>>,
     /// Prescribed by a BC: velocity per (component, dof) at `c * n_dofs + dof`,
@@ -352,7 +361,8 @@ impl FluidSolver {
                 let started = Instant::now();
                 let columns = MomentumColumns {
                     space: &space,
-                    newton: config.solver.linearisation == Linearisation::Newton,
+                    newton: config.solver.linearisation == Linearisation::Newton
+                        || config.solver.grad_div > 0.0,
                 };
                 let system =
                     ReducedSystem::new(&columns, &fixed_dofs, Some(&momentum_nodes(&space)));
@@ -403,6 +413,8 @@ impl FluidSolver {
             analysis_started.elapsed().as_secs_f64()
         );
         let domain_area = space.node_integral.iter().sum();
+        let grad_div =
+            (config.solver.grad_div > 0.0).then(|| grad_div_blocks(&space, config.solver.grad_div));
 
         let initial_time = 0.0;
         let mut velocity = vec![0.0; 2 * n];
@@ -437,6 +449,7 @@ impl FluidSolver {
             mass,
             stiffness,
             div,
+            grad_div,
             momentum,
             energy,
             exprs,
@@ -449,6 +462,9 @@ impl FluidSolver {
             saved: None,
             penalty,
             penalty_heat: vec![0.0; n],
+            cut: None,
+            interface_temperature: Vec::new(),
+            interface_flux: Vec::new(),
             solid_fraction_override: None,
             velocity_prescribed,
             temperature_prescribed,
@@ -665,6 +681,53 @@ impl FluidSolver {
     /// another basis).
     pub fn set_solid_fraction(&mut self, fraction: Vec<f64>) {
         self.solid_fraction_override = Some(fraction);
+    }
+
+    /// Use `cut` for the energy equation from the next step on (None: the
+    /// whole grid, the volume penalty's exchange).
+    pub fn set_cut(&mut self, cut: Option<CutGeometry>) {
+        self.interface_flux = vec![0.0; cut.as_ref().map_or(0, |c| c.interface.len())];
+        self.cut = cut;
+    }
+
+    pub fn cut(&self) -> Option<&CutGeometry> {
+        self.cut.as_ref()
+    }
+
+    /// The solid's temperature at the cut's interface points, for the next
+    /// step.
+    pub fn set_interface_temperature(&mut self, t: Vec<f64>) -> Result<(), FluidError> {
+        let n = self.cut.as_ref().map_or(0, |c| c.interface.len());
+        if t.len() != n {
+            return Err(FluidError::Config(format!(
+                "interface temperature: {} values for {n} interface points",
+                t.len()
+            )));
+        }
+        self.interface_temperature = t;
+        Ok(())
+    }
+
+    /// The last step's heat flux into the solid at the interface points
+    /// (W/m^2), beta (T_f - T_s).
+    pub fn interface_heat_flux(&self) -> &[f64] {
+        &self.interface_flux
+    }
+
+    /// The integration points of cell `ci` for the energy equation: its
+    /// rule, less the covered part of a cut cell; none where the solid
+    /// covers it whole.
+    fn energy_points(&self, ci: usize) -> impl Iterator<Item = Point<'_>> {
+        let (rule, extra): (bool, &[crate::space::PointGeometry]) =
+            match self.cut.as_ref().map(|c| &c.cells[ci]) {
+                Some(Coverage::Solid) => (false, &[]),
+                Some(Coverage::Cut(points)) => (true, points),
+                _ => (true, &[]),
+            };
+        let rule = rule.then(|| self.space.rule_points(ci));
+        rule.into_iter()
+            .flatten()
+            .chain(extra.iter().map(Point::from))
     }
 
     /// solid_fraction_i = weight_i / integral of w_i, from the last step's
@@ -926,6 +989,21 @@ impl FluidSolver {
         let energy_start = Instant::now();
         let t_hist = history(&self.state.temperature, &self.state.temperature_old);
         let stored = self.stored_heat_fraction(node_penalty, penalty);
+        // With cut cells the thermal penalty holds only the dry dofs (whose
+        // support the solid covers whole); heat crosses at the interface.
+        let energy_penalty = match &self.cut {
+            Some(cut) => {
+                let mut p = penalty.clone();
+                for (w, &dry) in p.weight.iter_mut().zip(&cut.dry) {
+                    if !dry {
+                        *w = 0.0;
+                    }
+                }
+                std::borrow::Cow::Owned(p)
+            }
+            None => std::borrow::Cow::Borrowed(penalty),
+        };
+        let penalty = energy_penalty.as_ref();
         let Departure { temperature, theta } = self.solve_energy(
             step,
             t_new,
@@ -937,6 +1015,10 @@ impl FluidSolver {
             stored.as_deref(),
             &self.solid_cells(node_penalty, penalty),
         )?;
+        let interface_flux = match &self.cut {
+            Some(cut) => cut.heat_flux(&self.space, &temperature, &self.interface_temperature),
+            None => Vec::new(),
+        };
         // The penalty's heat density per dof, from the departure.
         let rc_eps = self.config.material.density * self.config.material.specific_heat
             / self.config.penalty_relaxation_time;
@@ -958,6 +1040,7 @@ impl FluidSolver {
             &temperature,
             penalty,
             &penalty_heat,
+            &interface_flux,
             stored.as_deref(),
         );
         report.energy_seconds = energy_start.elapsed().as_secs_f64();
@@ -974,6 +1057,7 @@ impl FluidSolver {
         self.state.temperature_data = widen(self.state.temperature_data, &g);
         self.penalty = node_penalty.clone();
         self.penalty_heat = penalty_heat;
+        self.interface_flux = interface_flux;
         self.refresh_outputs();
         report.total_seconds = start.elapsed().as_secs_f64();
         Ok(report)
@@ -1132,6 +1216,10 @@ impl FluidSolver {
                     .streamline
                     .as_ref()
                     .map(|st| [st.grad[0].as_slice(), st.grad[1].as_slice()]),
+                grad_div: self
+                    .grad_div
+                    .as_ref()
+                    .map(|g| [[&g[0][0][..], &g[0][1][..]], [&g[1][0][..], &g[1][1][..]]]),
             };
             let values = sys.values(&blocks);
             let rhs = sys.reduced_rhs(&blocks, &b_iterate, g);
@@ -1580,6 +1668,7 @@ impl FluidSolver {
         temperature: &[f64],
         penalty: &PenaltyData,
         penalty_heat: &[f64],
+        interface_flux: &[f64],
         stored: Option<&[f64]>,
     ) -> HeatBalance {
         let s = &self.space;
@@ -1592,30 +1681,29 @@ impl FluidSolver {
         let totals: [f64; 4] = s
             .cells
             .par_iter()
-            .zip(&s.geometry)
             .enumerate()
-            .map(|(ci, (c, g))| {
+            .map(|(ci, c)| {
                 let r = s.reference(ci);
                 let rc_stored = rc * stored.map_or(1.0, |f| f[ci]);
                 let mut out = [0.0; 4];
-                for q in 0..r.n_points {
+                for p in self.energy_points(ci) {
                     let (mut w, mut t, mut hq) = ([0.0; 2], 0.0, 0.0);
                     let mut grad_t = [0.0; 2];
                     let mut grad_u = [[0.0; 2]; 2];
                     for a in 0..r.n_nodes {
-                        let na = r.shape[q][a];
+                        let na = p.shape[a];
                         let (ua, va) = (velocity[2 * c[a]], velocity[2 * c[a] + 1]);
                         w[0] += na * ua;
                         w[1] += na * va;
                         t += na * temperature[c[a]];
                         hq += na * t_hist[c[a]];
                         for d in 0..2 {
-                            grad_t[d] += temperature[c[a]] * g.grad[q][a][d];
-                            grad_u[0][d] += ua * g.grad[q][a][d];
-                            grad_u[1][d] += va * g.grad[q][a][d];
+                            grad_t[d] += temperature[c[a]] * p.grad[a][d];
+                            grad_u[0][d] += ua * p.grad[a][d];
+                            grad_u[1][d] += va * p.grad[a][d];
                         }
                     }
-                    let jxw = g.jxw[q];
+                    let jxw = p.jxw;
                     out[0] += jxw * rc_stored * (m * t - hq);
                     out[1] += jxw * rc * (w[0] * grad_t[0] + w[1] * grad_t[1]);
                     out[2] += jxw * rc * t * (grad_u[0][0] + grad_u[1][1]);
@@ -1661,12 +1749,22 @@ impl FluidSolver {
         }
         // The heat given to the solid, w_i q_i summed; a prescribed dof's
         // penalty is not heat anyone receives (its equation is replaced).
+        let interface_heat: f64 = match &self.cut {
+            Some(cut) => cut
+                .interface
+                .iter()
+                .zip(interface_flux)
+                .map(|(p, f)| p.point.jxw * f)
+                .sum(),
+            None => 0.0,
+        };
         let penalty_reported: f64 = penalty
             .weight
             .iter()
             .zip(penalty_heat)
             .map(|(w, q)| w * q)
-            .sum();
+            .sum::<f64>()
+            + interface_heat;
         // The energy equation summed over its rows: storage + advection +
         // penalty - dissipation = the heat flux and the reaction at
         // prescribed temperatures (conduction's rows sum to zero): what the
@@ -1721,18 +1819,18 @@ impl FluidSolver {
                     let rc_stored = rc * stored.map_or(1.0, |f| f[ci]);
                     let mut k = [0.0; NN * NN];
                     let mut f = [0.0; NN];
-                    for q in 0..r.n_points {
+                    for p in self.energy_points(ci) {
                         let (mut wx, mut wy, mut hq) = (0.0, 0.0, 0.0);
                         let mut grad_u = [[0.0; 2]; 2];
                         for a in 0..nn {
-                            let na = r.shape[q][a];
+                            let na = p.shape[a];
                             let (ua, va) = (velocity[2 * c[a]], velocity[2 * c[a] + 1]);
                             wx += na * ua;
                             wy += na * va;
                             hq += na * t_hist[c[a]];
                             for d in 0..2 {
-                                grad_u[0][d] += ua * g.grad[q][a][d];
-                                grad_u[1][d] += va * g.grad[q][a][d];
+                                grad_u[0][d] += ua * p.grad[a][d];
+                                grad_u[1][d] += va * p.grad[a][d];
                             }
                         }
                         // sigma : grad u = 2 mu eps(u) : eps(u).
@@ -1750,13 +1848,13 @@ impl FluidSolver {
                         } else {
                             0.0
                         };
-                        let jxw = g.jxw[q];
+                        let jxw = p.jxw;
                         let mut op = [0.0; NN];
                         for b in 0..nn {
-                            let gb = g.grad[q][b];
+                            let gb = p.grad[b];
                             // rho c (m N_b + w . grad N_b) - k lap N_b
-                            op[b] = rc_stored * m * r.shape[q][b] + rc * (wx * gb[0] + wy * gb[1])
-                                - k_cond * g.lap[q][b];
+                            op[b] = rc_stored * m * p.shape[b] + rc * (wx * gb[0] + wy * gb[1])
+                                - k_cond * p.lap[b];
                         }
                         let load = rc_stored * hq + source;
                         let k_dc = match predicted {
@@ -1766,8 +1864,8 @@ impl FluidSolver {
                                 for b in 0..nn {
                                     let tb = t[c[b]];
                                     residual += op[b] * tb;
-                                    grad_t[0] += g.grad[q][b][0] * tb;
-                                    grad_t[1] += g.grad[q][b][1] * tb;
+                                    grad_t[0] += p.grad[b][0] * tb;
+                                    grad_t[1] += p.grad[b][1] * tb;
                                 }
                                 discontinuity_conductivity(g, residual, grad_t)
                             }
@@ -1775,17 +1873,31 @@ impl FluidSolver {
                         };
                         let k_total = k_cond + k_dc;
                         for a in 0..nn {
-                            let na = r.shape[q][a];
-                            let ga = g.grad[q][a];
+                            let na = p.shape[a];
+                            let ga = p.grad[a];
                             let sa = tau * (wx * ga[0] + wy * ga[1]);
                             f[a] += jxw * (na + sa) * load;
                             for b in 0..nn {
-                                let gb = g.grad[q][b];
+                                let gb = p.grad[b];
                                 let galerkin = na
-                                    * (rc_stored * m * r.shape[q][b]
-                                        + rc * (wx * gb[0] + wy * gb[1]))
+                                    * (rc_stored * m * p.shape[b] + rc * (wx * gb[0] + wy * gb[1]))
                                     + k_total * (ga[0] * gb[0] + ga[1] * gb[1]);
                                 k[a * NN + b] += jxw * (galerkin + sa * op[b]);
+                            }
+                        }
+                    }
+                    // The interface condition T = T_s by its penalty beta.
+                    if let Some(cut) = &self.cut {
+                        for &i in &cut.cell_interface[ci] {
+                            let ip = &cut.interface[i];
+                            let bw = ip.beta * ip.point.jxw;
+                            let ts = self.interface_temperature[i];
+                            for a in 0..nn {
+                                let na = ip.point.shape[a];
+                                f[a] += bw * na * ts;
+                                for b in 0..nn {
+                                    k[a * NN + b] += bw * na * ip.point.shape[b];
+                                }
                             }
                         }
                     }
@@ -1854,6 +1966,7 @@ impl FluidSolver {
                 div: [&[], &[]],
                 reaction: None,
                 streamline_grad: None,
+                grad_div: None,
             };
             let sys = &self.energy;
             let values = sys.values(&blocks);
@@ -1998,6 +2111,27 @@ fn prescribed(slots: &[Option<Fixed>]) -> (Vec<usize>, Vec<Fixed>) {
 
 /// Mass, stiffness and the two divergence blocks on the node pattern: the
 /// matrices that do not change in time.
+/// Grad-div blocks gamma int d w_a / d x_c d w_b / d x_d on the node
+/// pattern, `[c][d]`.
+fn grad_div_blocks(space: &Space, gamma: f64) -> [[Vec<f64>; 2]; 2] {
+    let [xx, xy, yx, yy] = space.assemble_blocks(|ci| {
+        let (g, r) = (&space.geometry[ci], space.reference(ci));
+        let mut k = [[0.0; NN * NN]; 4];
+        for q in 0..r.n_points {
+            let w = gamma * g.jxw[q];
+            for a in 0..r.n_nodes {
+                for b in 0..r.n_nodes {
+                    for (block, kb) in k.iter_mut().enumerate() {
+                        kb[a * NN + b] += w * g.grad[q][a][block / 2] * g.grad[q][b][block % 2];
+                    }
+                }
+            }
+        }
+        k
+    });
+    [[xx, xy], [yx, yy]]
+}
+
 fn constant_matrices(space: &Space) -> (Vec<f64>, Vec<f64>, [Vec<f64>; 2]) {
     let nnz = space.pattern.nnz();
     let mut mass = zeros_written(nnz);

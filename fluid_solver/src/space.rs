@@ -74,6 +74,40 @@ impl CellGeometry {
     }
 }
 
+/// One integration point of a cell outside its own quadrature rule (the
+/// part of a cut cell a solid covers, an interface point): the weight and
+/// the second-order functions there.
+#[derive(Debug, Clone, Copy)]
+pub struct PointGeometry {
+    /// Integration weight in physical units (m^2 for a volume point, m for
+    /// an interface point); negative for a point that is taken away.
+    pub jxw: f64,
+    pub x: [f64; 2],
+    pub shape: [f64; NN],
+    pub grad: [[f64; 2]; NN],
+    pub lap: [f64; NN],
+}
+
+/// A point of a cell's integration, from its rule or from a cut.
+#[derive(Debug, Clone, Copy)]
+pub struct Point<'a> {
+    pub jxw: f64,
+    pub shape: &'a [f64; NN],
+    pub grad: &'a [[f64; 2]; NN],
+    pub lap: &'a [f64; NN],
+}
+
+impl<'a> From<&'a PointGeometry> for Point<'a> {
+    fn from(p: &'a PointGeometry) -> Self {
+        Point {
+            jxw: p.jxw,
+            shape: &p.shape,
+            grad: &p.grad,
+            lap: &p.lap,
+        }
+    }
+}
+
 /// Compressed-column pattern of the node graph (nodes sharing a cell).
 #[derive(Debug, Clone)]
 pub struct Pattern {
@@ -627,6 +661,45 @@ impl Space {
         self.pressure_nodes.len()
     }
 
+    /// The points of cell `c`'s own quadrature rule.
+    pub fn rule_points(&self, c: usize) -> impl Iterator<Item = Point<'_>> {
+        let (r, g) = (self.reference(c), &self.geometry[c]);
+        (0..r.n_points).map(move |q| Point {
+            jxw: g.jxw[q],
+            shape: &r.shape[q],
+            grad: &g.grad[q],
+            lap: &g.lap[q],
+        })
+    }
+
+    /// The functions of cell `c` at its reference point `xi`, with weight
+    /// `jxw`.
+    pub fn point_geometry(&self, c: usize, xi: [f64; 2], jxw: f64) -> PointGeometry {
+        let r = self.reference(c);
+        let coords: Vec<[f64; 2]> = self.cell_nodes[c][..r.n_nodes]
+            .iter()
+            .map(|&n| [self.mesh.points[n][0], self.mesh.points[n][1]])
+            .collect();
+        let e = evaluate(&coords, r, xi);
+        PointGeometry {
+            jxw,
+            x: e.x,
+            shape: e.shape,
+            grad: e.grad,
+            lap: e.lap,
+        }
+    }
+
+    /// The Jacobian determinant of cell `c`'s map at reference point `xi`.
+    pub fn jacobian(&self, c: usize, xi: [f64; 2]) -> f64 {
+        let r = self.reference(c);
+        let coords: Vec<[f64; 2]> = self.cell_nodes[c][..r.n_nodes]
+            .iter()
+            .map(|&n| [self.mesh.points[n][0], self.mesh.points[n][1]])
+            .collect();
+        evaluate(&coords, r, xi).det
+    }
+
     /// Interpolate a field from `nodal` values at reference point `xi` of cell `c`.
     pub fn interpolate(&self, c: usize, xi: [f64; 2], nodal: &[f64], stride: usize) -> Vec<f64> {
         let r = self.reference(c);
@@ -658,63 +731,80 @@ impl Space {
             {
                 continue;
             }
-            let v: Vec<[f64; 2]> = c[..nv].iter().map(|&n| [pts[n][0], pts[n][1]]).collect();
-            if nv == 3 {
-                // Affine map: solve for the barycentric coordinates.
-                let j = [
-                    [v[1][0] - v[0][0], v[2][0] - v[0][0]],
-                    [v[1][1] - v[0][1], v[2][1] - v[0][1]],
-                ];
-                let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-                let r = [p[0] - v[0][0], p[1] - v[0][1]];
-                let xi = [
-                    (j[1][1] * r[0] - j[0][1] * r[1]) / det,
-                    (-j[1][0] * r[0] + j[0][0] * r[1]) / det,
-                ];
-                let e = 1e-9;
-                if xi[0] >= -e && xi[1] >= -e && xi[0] + xi[1] <= 1.0 + e {
+            let xi = self.reference_point(ci, p);
+            let e = 1e-9;
+            let inside = if nv == 3 {
+                xi[0] >= -e && xi[1] >= -e && xi[0] + xi[1] <= 1.0 + e
+            } else {
+                xi[0].abs() <= 1.0 + e && xi[1].abs() <= 1.0 + e
+            };
+            if inside {
+                let xi = if nv == 3 {
                     let x0 = xi[0].clamp(0.0, 1.0);
-                    let x1 = xi[1].clamp(0.0, 1.0 - x0);
-                    return Some((ci, [x0, x1]));
-                }
-                continue;
-            }
-            // Newton on the bilinear map of the vertices.
-            let mut xi = [0.0f64; 2];
-            for _ in 0..30 {
-                let n = q1_reference(xi);
-                let s = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
-                let mut x = [0.0; 2];
-                let mut j = [[0.0; 2]; 2];
-                for a in 0..4 {
-                    let dn = [
-                        0.25 * s[a][0] * (1.0 + s[a][1] * xi[1]),
-                        0.25 * s[a][1] * (1.0 + s[a][0] * xi[0]),
-                    ];
-                    for d in 0..2 {
-                        x[d] += n[a] * v[a][d];
-                        for k in 0..2 {
-                            j[d][k] += v[a][d] * dn[k];
-                        }
-                    }
-                }
-                let r = [p[0] - x[0], p[1] - x[1]];
-                let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-                let dxi = [
-                    (j[1][1] * r[0] - j[0][1] * r[1]) / det,
-                    (-j[1][0] * r[0] + j[0][0] * r[1]) / det,
-                ];
-                xi[0] += dxi[0];
-                xi[1] += dxi[1];
-                if dxi[0].abs() + dxi[1].abs() < 1e-13 {
-                    break;
-                }
-            }
-            if xi[0].abs() <= 1.0 + 1e-9 && xi[1].abs() <= 1.0 + 1e-9 {
-                return Some((ci, [xi[0].clamp(-1.0, 1.0), xi[1].clamp(-1.0, 1.0)]));
+                    [x0, xi[1].clamp(0.0, 1.0 - x0)]
+                } else {
+                    [xi[0].clamp(-1.0, 1.0), xi[1].clamp(-1.0, 1.0)]
+                };
+                return Some((ci, xi));
             }
         }
         None
+    }
+
+    /// The reference coordinates of physical point `p` under cell `ci`'s
+    /// map of its vertices (affine on triangles, bilinear on quads, solved
+    /// by Newton's method; edges taken as straight). Outside the reference
+    /// cell when `p` is outside the cell.
+    pub fn reference_point(&self, ci: usize, p: [f64; 2]) -> [f64; 2] {
+        let pts = &self.mesh.points;
+        let nv = self.reference(ci).n_pressure;
+        let v: Vec<[f64; 2]> = self.cell_nodes[ci][..nv]
+            .iter()
+            .map(|&n| [pts[n][0], pts[n][1]])
+            .collect();
+        if nv == 3 {
+            let j = [
+                [v[1][0] - v[0][0], v[2][0] - v[0][0]],
+                [v[1][1] - v[0][1], v[2][1] - v[0][1]],
+            ];
+            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+            let r = [p[0] - v[0][0], p[1] - v[0][1]];
+            return [
+                (j[1][1] * r[0] - j[0][1] * r[1]) / det,
+                (-j[1][0] * r[0] + j[0][0] * r[1]) / det,
+            ];
+        }
+        let mut xi = [0.0f64; 2];
+        for _ in 0..30 {
+            let n = q1_reference(xi);
+            let s = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
+            let mut x = [0.0; 2];
+            let mut j = [[0.0; 2]; 2];
+            for a in 0..4 {
+                let dn = [
+                    0.25 * s[a][0] * (1.0 + s[a][1] * xi[1]),
+                    0.25 * s[a][1] * (1.0 + s[a][0] * xi[0]),
+                ];
+                for d in 0..2 {
+                    x[d] += n[a] * v[a][d];
+                    for k in 0..2 {
+                        j[d][k] += v[a][d] * dn[k];
+                    }
+                }
+            }
+            let r = [p[0] - x[0], p[1] - x[1]];
+            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+            let dxi = [
+                (j[1][1] * r[0] - j[0][1] * r[1]) / det,
+                (-j[1][0] * r[0] + j[0][0] * r[1]) / det,
+            ];
+            xi[0] += dxi[0];
+            xi[1] += dxi[1];
+            if dxi[0].abs() + dxi[1].abs() < 1e-13 {
+                break;
+            }
+        }
+        xi
     }
 }
 
@@ -812,12 +902,71 @@ fn build_pattern(n: usize, cells: &[[usize; NN]], sizes: &[usize]) -> Pattern {
     }
 }
 
+/// The map and the second-order functions at one reference point.
+struct Evaluated {
+    det: f64,
+    x: [f64; 2],
+    shape: [f64; NN],
+    grad: [[f64; 2]; NN],
+    lap: [f64; NN],
+}
+
+/// Evaluate the element `r` on the cell with node coordinates `coords` at
+/// reference point `xi`: physical position, gradients and Laplacians (the
+/// map's own second derivatives neglected: exact on parallelograms and
+/// straight-sided triangles).
+fn evaluate(coords: &[[f64; 2]], r: &Reference, xi: [f64; 2]) -> Evaluated {
+    let nn = r.n_nodes;
+    let (n, gref, href) = r.values(xi);
+    let mut j = [[0.0; 2]; 2];
+    for a in 0..nn {
+        for d in 0..2 {
+            for k in 0..2 {
+                j[d][k] += coords[a][d] * gref[a][k];
+            }
+        }
+    }
+    let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+    // inv[k][d] = d xi_k / d x_d
+    let inv = [
+        [j[1][1] / det, -j[0][1] / det],
+        [-j[1][0] / det, j[0][0] / det],
+    ];
+    let mut e = Evaluated {
+        det,
+        x: [0.0; 2],
+        shape: n,
+        grad: [[0.0; 2]; NN],
+        lap: [0.0; NN],
+    };
+    for a in 0..nn {
+        e.x[0] += n[a] * coords[a][0];
+        e.x[1] += n[a] * coords[a][1];
+        let gr = gref[a];
+        e.grad[a] = [
+            inv[0][0] * gr[0] + inv[1][0] * gr[1],
+            inv[0][1] * gr[0] + inv[1][1] * gr[1],
+        ];
+        // Laplacian = sum_d sum_kl inv[k][d] H_kl inv[l][d].
+        let h = [[href[a][0], href[a][1]], [href[a][1], href[a][2]]];
+        let mut lap = 0.0;
+        for d in 0..2 {
+            for k in 0..2 {
+                for l in 0..2 {
+                    lap += inv[k][d] * h[k][l] * inv[l][d];
+                }
+            }
+        }
+        e.lap[a] = lap;
+    }
+    e
+}
+
 fn cell_geometry(
     cell: usize,
     coords: &[[f64; 2]],
     r: &Reference,
 ) -> Result<CellGeometry, FluidError> {
-    let nn = r.n_nodes;
     let mut g = CellGeometry {
         jxw: [0.0; NQ],
         grad: [[[0.0; 2]; NN]; NQ],
@@ -825,63 +974,41 @@ fn cell_geometry(
         x: [[0.0; 2]; NQ],
         jinv_centre: [[0.0; 2]; 2],
     };
-    let jacobian = |gref: &[[f64; 2]; NN]| {
-        let mut j = [[0.0; 2]; 2];
-        for a in 0..nn {
-            for d in 0..2 {
-                for k in 0..2 {
-                    j[d][k] += coords[a][d] * gref[a][k];
-                }
-            }
-        }
-        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-        // inv[k][d] = d xi_k / d x_d
-        let inv = [
-            [j[1][1] / det, -j[0][1] / det],
-            [-j[1][0] / det, j[0][0] / det],
-        ];
-        (det, inv)
-    };
+    let bad = |det: f64| det.is_nan() || det <= 0.0;
     for q in 0..r.n_points {
-        let (n, gref, href) = r.values(r.points[q]);
-        let (det, inv) = jacobian(&gref);
-        if det.is_nan() || det <= 0.0 {
+        let e = evaluate(coords, r, r.points[q]);
+        if bad(e.det) {
             return Err(FluidError::BadCell {
                 cell,
-                jacobian: det,
+                jacobian: e.det,
             });
         }
-        g.jxw[q] = r.weights[q] * det;
-        let mut x = [0.0; 2];
-        for a in 0..nn {
-            x[0] += n[a] * coords[a][0];
-            x[1] += n[a] * coords[a][1];
-            let gr = gref[a];
-            g.grad[q][a] = [
-                inv[0][0] * gr[0] + inv[1][0] * gr[1],
-                inv[0][1] * gr[0] + inv[1][1] * gr[1],
-            ];
-            // Laplacian = sum_d sum_kl inv[k][d] H_kl inv[l][d].
-            let h = [[href[a][0], href[a][1]], [href[a][1], href[a][2]]];
-            let mut lap = 0.0;
-            for d in 0..2 {
-                for k in 0..2 {
-                    for l in 0..2 {
-                        lap += inv[k][d] * h[k][l] * inv[l][d];
-                    }
-                }
-            }
-            g.lap[q][a] = lap;
-        }
-        g.x[q] = x;
+        g.jxw[q] = r.weights[q] * e.det;
+        g.grad[q] = e.grad;
+        g.lap[q] = e.lap;
+        g.x[q] = e.x;
     }
-    let (det, inv) = jacobian(&r.values(r.centre()).1);
-    if det.is_nan() || det <= 0.0 {
+    // The inverse Jacobian at the centre, d xi_k / d x_d.
+    let (_, gref, _) = r.values(r.centre());
+    let mut j = [[0.0; 2]; 2];
+    for a in 0..r.n_nodes {
+        for d in 0..2 {
+            for k in 0..2 {
+                j[d][k] += coords[a][d] * gref[a][k];
+            }
+        }
+    }
+    let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+    if bad(det) {
         return Err(FluidError::BadCell {
             cell,
             jacobian: det,
         });
     }
+    let inv = [
+        [j[1][1] / det, -j[0][1] / det],
+        [-j[1][0] / det, j[0][0] / det],
+    ];
     // Scale to a reference cell 2 wide so `length_along` serves both kinds.
     let scale = 2.0 / r.width();
     g.jinv_centre = inv.map(|row| row.map(|v| v * scale));

@@ -48,6 +48,9 @@ pub struct Blocks<'a> {
     /// d psi_q / d x_c at the position of (a, q), per component; `None`
     /// without momentum SUPG.
     pub streamline_grad: Option<[&'a [f64]; 2]>,
+    /// Grad-div blocks gamma int d w_a / d x_c d w_b / d x_d, indexed
+    /// `[c][d]` as `reaction` (on the Newton pattern); `None` without it.
+    pub grad_div: Option<[[&'a [f64]; 2]; 2]>,
 }
 
 impl Source {
@@ -65,12 +68,13 @@ impl Source {
             Source::NewtonNode { comp, pos, diag } => {
                 let (c, p) = (comp as usize, pos as usize);
                 let reaction = b.reaction.map_or(0.0, |r| r[c][c][p]);
-                with_diag(b.node[p] + reaction, diag)
+                let grad_div = b.grad_div.map_or(0.0, |g| g[c][c][p]);
+                with_diag(b.node[p] + reaction + grad_div, diag)
             }
             Source::NewtonCross { row, pos } => {
-                let r = row as usize;
-                b.reaction
-                    .map_or(0.0, |blocks| blocks[r][1 - r][pos as usize])
+                let (r, p) = (row as usize, pos as usize);
+                b.reaction.map_or(0.0, |blocks| blocks[r][1 - r][p])
+                    + b.grad_div.map_or(0.0, |g| g[r][1 - r][p])
             }
             Source::Div { comp, pos } => b.div[comp as usize][pos as usize],
             Source::Grad { comp, div_pos, pos } => {
@@ -300,6 +304,8 @@ pub trait Columns {
 /// matrix has no x-y blocks and a sparser factorisation.
 pub struct MomentumColumns<'a> {
     pub space: &'a Space,
+    /// Whether the velocity components are coupled (Newton's reaction,
+    /// grad-div): all four velocity blocks, each component's own.
     pub newton: bool,
 }
 

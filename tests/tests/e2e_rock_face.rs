@@ -236,3 +236,111 @@ fn rock_face_on_openfoam_matches_the_contact_solution() {
         "heat_storage = true against the rock alone: {m_stored_vs_rock:?}"
     );
 }
+
+/// The interface heat exchange (`[fluid.overlap] heat_exchange =
+/// "interface"`: cut cells, the solid's temperature imposed on its face)
+/// on the resolved grid: the same contact solution as the volume penalty
+/// (measured: heat out 4.8 % low at dt = 0.05 s).
+#[test]
+fn rock_face_with_the_interface_exchange_matches_the_contact_solution() {
+    let text = case("rock_face").replace("heat_storage = false", "heat_exchange = \"interface\"");
+    assert!(text.contains("heat_exchange = \"interface\""));
+    let top_depth = top_cells_depth();
+    let base = run("rock-face-interface", &text);
+    let finer = run(
+        "rock-face-interface-dt",
+        &text
+            .replace("dt = 0.05", "dt = 0.0125")
+            .replace("write_every = 10", "write_every = 40"),
+    );
+    let (m_base, m_finer) = (
+        misfits(&base, RHO_C_ROCK, top_depth),
+        misfits(&finer, RHO_C_ROCK, top_depth),
+    );
+    eprintln!(
+        "rock face, interface exchange, misfits [face T, sigma_xx, motion, heat]: dt 0.05 s \
+         {m_base:.4?} ({} iterations), dt 0.0125 s {m_finer:.4?}",
+        base.iterations
+    );
+    for (i, what) in ["face T", "stress", "motion", "heat"].iter().enumerate() {
+        assert!(
+            m_base[i].abs() < 0.08,
+            "{what}: misfit {} at dt = 0.05 s",
+            m_base[i]
+        );
+        assert!(
+            m_finer[i].abs() < m_base[i].abs(),
+            "{what}: misfit {} at dt = 0.0125 s, {} at 0.05 s",
+            m_finer[i],
+            m_base[i]
+        );
+    }
+}
+
+/// Heat out of the rock per face area and its lowest temperature over the
+/// steps of a run (steps.csv).
+fn heat_and_coldest_rock(run: &std::path::Path) -> (f64, f64) {
+    let steps = std::fs::read_to_string(run.join("steps.csv")).unwrap();
+    let mut lines = steps.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (time, heat_rate, coldest) = (col("time"), col("heat_rate"), col("solid_temperature_min"));
+    let (mut heat, mut t_prev, mut lowest) = (0.0, 0.0, f64::INFINITY);
+    for line in lines {
+        let c: Vec<&str> = line.split(',').collect();
+        let t: f64 = c[time].parse().unwrap();
+        heat -= c[heat_rate].parse::<f64>().unwrap() * (t - t_prev);
+        lowest = lowest.min(c[coldest].parse().unwrap());
+        t_prev = t;
+    }
+    (heat / WIDTH, lowest)
+}
+
+/// On fluid cells of 4-6 mm, 10 times the water's thermal layer at 1 s,
+/// cut by the face inside a cell: the volume penalty pins the water of the
+/// cut cells to the rock and draws their heat from under the face, so the
+/// rock falls below the coldest water and loses more than it could if its
+/// face were held at the water's temperature, (e_r + e_w) / e_w = 2.10
+/// times the exact heat. With the interface exchange the heat leaves
+/// through the face: the rock stays above the water and under that bound.
+/// Measured: volume 1.97x / 2.80x the exact heat, rock 322.3 / 313.4 K;
+/// interface 0.93x / 1.14x, rock 340.0 / 332.0 K.
+#[test]
+fn on_coarse_cells_the_interface_exchange_keeps_the_rock_above_the_water() {
+    let text = case("rock_face");
+    let grid =
+        "cells = [2, 44], shape = \"quad\", grading = [1.0, [[20, 24, 0.01607], [10, 20, 31.95]]]";
+    assert!(text.contains(grid));
+    let e_r = (K_ROCK * RHO_C_ROCK).sqrt();
+    let e_w = (K_WATER * RHO_C_WATER).sqrt();
+    let exact_heat = exact(RHO_C_ROCK, 1.0, 0.0).heat_out;
+    let most = (e_r + e_w) / e_w * exact_heat;
+    for cells in [7, 5] {
+        let coarse = text.replace(grid, &format!("cells = [1, {cells}], shape = \"quad\""));
+        let (out, volume) = up(&format!("rock-face-coarse-volume-{cells}"), &coarse);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let interface_case =
+            coarse.replace("heat_storage = false", "heat_exchange = \"interface\"");
+        let (out, interface) = up(
+            &format!("rock-face-coarse-interface-{cells}"),
+            &interface_case,
+        );
+        assert!(out.status.success(), "{}", stderr(&out));
+        let (q_volume, cold_volume) = heat_and_coldest_rock(&volume);
+        let (q_interface, cold_interface) = heat_and_coldest_rock(&interface);
+        eprintln!(
+            "{cells} fluid cells over 30 mm: heat out / exact: volume {:.3}, interface {:.3} \
+             (bound {:.3}); coldest rock: volume {cold_volume:.2} K, interface {cold_interface:.2} K",
+            q_volume / exact_heat,
+            q_interface / exact_heat,
+            most / exact_heat
+        );
+        assert!(cold_interface >= T_WATER, "rock at {cold_interface} K");
+        assert!(q_interface < most, "heat {q_interface} J/m^2 over {most}");
+        // The same grid breaks both with the volume penalty.
+        assert!(
+            cold_volume < T_WATER || q_volume > most,
+            "volume penalty: rock {cold_volume} K, heat {q_volume} J/m^2"
+        );
+    }
+}

@@ -30,6 +30,23 @@ pub const HEAT_BALANCE_TERMS: [&str; 4] = ["stored", "boundary", "source", "exch
 /// prescribed, the maximum principle keeps every temperature between them.
 pub const TEMPERATURE_BOUNDS: &str = "temperature_bounds";
 
+/// The cut-cell heat exchange's fields (`[fluid.overlap] heat_exchange =
+/// "interface"`), sent to the fluid on the coupling mesh it registered:
+/// per coupling cell 0 (no solid), 1 (partly covered) or 2 (covered whole),
+/// sent with the two below whenever the solid's configuration changes.
+pub const CUT_COVERED: &str = "cut_covered";
+/// [coupling cell, x, y, weight (m^2)] per quadrature point over the covered
+/// part of the partly covered cells.
+pub const CUT_OVERLAP: &str = "cut_overlap";
+/// [coupling cell, x, y, weight (m), n_x, n_y] per quadrature point of the
+/// solid's wetted boundary, n its outward normal.
+pub const INTERFACE_POINTS: &str = "interface_points";
+/// The solid's temperature at each interface point (K), every iteration.
+pub const INTERFACE_TEMPERATURE: &str = "interface_temperature";
+/// The fluid's reply: heat flux into the solid at each interface point
+/// (W/m^2).
+pub const INTERFACE_HEAT_FLUX: &str = "interface_heat_flux";
+
 /// A participant's heat balance over one step (W, or W/m in 2D).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct HeatBalance {

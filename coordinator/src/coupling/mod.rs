@@ -36,7 +36,10 @@ use crate::record::{
 };
 use crate::transfer::heat_load::{HeatDistribution, HeatLoad};
 use crate::transfer::{Transfer, TransferError};
-use tfsi_protocol::diagnostics::bounds_from_fields;
+use tfsi_protocol::diagnostics::{
+    bounds_from_fields, CUT_COVERED, CUT_OVERLAP, INTERFACE_HEAT_FLUX, INTERFACE_POINTS,
+    INTERFACE_TEMPERATURE,
+};
 use tfsi_protocol::HeatBalance;
 
 pub use convergence::{Convergence, Field, History, Trend};
@@ -172,6 +175,10 @@ pub struct CouplingSettings {
     pub fluid_specific_heat: f64,
     /// How the penalty heat is spread over the solid nodes.
     pub heat_distribution: HeatDistribution,
+    /// Whether heat crosses through the solid's wetted boundary (the
+    /// fluid's `[overlap] heat_exchange = "interface"`) rather than by the
+    /// volume penalty.
+    pub interface_heat: bool,
     /// K a temperature may lie outside the data's bounds before the step is
     /// flagged `out_of_bounds`; None: a thousandth of the data's span (at
     /// least 1 mK).
@@ -277,7 +284,12 @@ struct Extremes {
 
 impl Extremes {
     fn of(values: &[f64]) -> Option<Extremes> {
-        let mut it = values.iter().copied().enumerate();
+        Self::of_where(values, |_| true)
+    }
+
+    /// Over the values whose index passes `keep`.
+    fn of_where(values: &[f64], keep: impl Fn(usize) -> bool) -> Option<Extremes> {
+        let mut it = values.iter().copied().enumerate().filter(|(i, _)| keep(*i));
         let (i0, v0) = it.next()?;
         let mut e = Extremes {
             min: (v0, i0),
@@ -423,6 +435,9 @@ impl Coupling<'_> {
         // iteration) of the record is unique), and the run's count before it.
         let mut first_iteration = 0;
         let mut iterations_before_step = 0;
+        // Whether the fluid holds the cut cells of the transfer's current
+        // configuration (interface heat exchange).
+        let mut cut_current = false;
         while let Some(slot) = schedule.next() {
             if first_iteration == 0 {
                 accelerator.start_step();
@@ -440,6 +455,7 @@ impl Coupling<'_> {
                 &state,
                 &mut accelerator,
                 &mut heat_load,
+                &mut cut_current,
                 &mut summary,
             );
             let error = match attempt {
@@ -492,6 +508,7 @@ impl Coupling<'_> {
         state: &SolidState,
         accelerator: &mut Accelerator,
         heat_load: &mut HeatLoad,
+        cut_current: &mut bool,
         summary: &mut RunSummary,
     ) -> Result<Attempt, CouplingError> {
         let s = self.settings.clone();
@@ -503,8 +520,15 @@ impl Coupling<'_> {
         let mut history = History::default();
         for l in 0..s.max_iterations {
             let iteration = (at.first_iteration + l) as u32;
-            let sweep = match self.sweep(at.slot, iteration, &y, &displacement, heat_load, summary)
-            {
+            let sweep = match self.sweep(
+                at.slot,
+                iteration,
+                &y,
+                &displacement,
+                heat_load,
+                cut_current,
+                summary,
+            ) {
                 Ok(sweep) => sweep,
                 // A participant or the geometry failing in a step whose
                 // residual was running away is the divergence's doing.
@@ -640,6 +664,7 @@ impl Coupling<'_> {
         y: &[f64],
         displacement: &[f64],
         heat_load: &mut HeatLoad,
+        cut_current: &mut bool,
         summary: &mut RunSummary,
     ) -> Result<Sweep, CouplingError> {
         let s = &self.settings;
@@ -656,7 +681,9 @@ impl Coupling<'_> {
         let mut laps = Laps::new();
 
         // Geometry and targets on the fluid dofs.
-        self.transfer.update(displacement)?;
+        if self.transfer.update(displacement)? {
+            *cut_current = false;
+        }
         let (u_s, t_s) = y.split_at(dim * n_solid);
         // Independent projections (each a triangular solve on the overlap
         // mass when consistent): side by side.
@@ -669,17 +696,29 @@ impl Coupling<'_> {
         let chi = self.transfer.chi().to_vec();
         laps.lap("transfer");
 
+        let mut inputs = vec![
+            FieldData::new("penalty_weight", 1, weight.clone()),
+            FieldData::new("solid_velocity", dim, u_target.clone()),
+            FieldData::new("solid_temperature", 1, t_target.clone()),
+            FieldData::new("solid_fraction", 1, chi.clone()),
+        ];
+        if s.interface_heat {
+            if !*cut_current {
+                inputs.extend(cut_fields(&self.transfer)?);
+                *cut_current = true;
+            }
+            inputs.push(FieldData::new(
+                INTERFACE_TEMPERATURE,
+                1,
+                self.transfer.interface_forward(t_s)?,
+            ));
+        }
         let fluid_req = AdvanceRequest {
             step,
             iteration,
             t: slot.t,
             dt: slot.dt,
-            inputs: vec![
-                FieldData::new("penalty_weight", 1, weight.clone()),
-                FieldData::new("solid_velocity", dim, u_target.clone()),
-                FieldData::new("solid_temperature", 1, t_target.clone()),
-                FieldData::new("solid_fraction", 1, chi.clone()),
-            ],
+            inputs,
         };
         let fluid_out = self.fluid.advance(&fluid_req)?;
         laps.lap("fluid");
@@ -748,9 +787,29 @@ impl Coupling<'_> {
             t_end,
         )?;
         let force = self.transfer.backward(&f, dim)?;
-        // The limited distributions weigh by the solid temperatures the
-        // fluid was driven with and those it returned.
-        let heat = heat_load.load(self.transfer.matrix(), &q, t_f, t_s)?;
+        let heat = if s.interface_heat {
+            // The interface flux onto the solid's wetted boundary.
+            let n_points = self.transfer.interface()?.len();
+            let flux = field(
+                &fluid_out.outputs,
+                &fluid_name,
+                INTERFACE_HEAT_FLUX,
+                n_points,
+                1,
+            )?;
+            check_finite(
+                &[(INTERFACE_HEAT_FLUX, flux)],
+                &fluid_name,
+                step,
+                iteration,
+                t_end,
+            )?;
+            self.transfer.interface_backward(flux)?
+        } else {
+            // The limited distributions weigh by the solid temperatures the
+            // fluid was driven with and those it returned.
+            heat_load.load(self.transfer.matrix(), &q, t_f, t_s)?
+        };
         laps.lap("transfer");
 
         let solid_req = AdvanceRequest {
@@ -832,7 +891,13 @@ impl Coupling<'_> {
                 bounds_from_fields(&fluid_out.outputs),
                 bounds_from_fields(&solid_out.outputs),
             ),
-            fluid_temperature: Extremes::of(t_f),
+            // With the interface exchange the fluid's dofs mostly inside
+            // the solid hold an extension of the water's field.
+            fluid_temperature: if s.interface_heat {
+                Extremes::of_where(t_f, |i| chi[i] < 0.5)
+            } else {
+                Extremes::of(t_f)
+            },
             solid_temperature: Extremes::of(t_new),
         };
         Ok(Sweep {
@@ -905,16 +970,7 @@ impl Coupling<'_> {
                 &self.positions.solid,
             ),
         ];
-        let min = both
-            .iter()
-            .filter_map(|b| b.1)
-            .map(|e| e.min.0)
-            .reduce(f64::min)?;
-        let max = both
-            .iter()
-            .filter_map(|b| b.1)
-            .map(|e| e.max.0)
-            .reduce(f64::max)?;
+        let (fluid, solid) = (d.fluid_temperature?, d.solid_temperature?);
         let (data_min, data_max) = d.data.unwrap_or((f64::NAN, f64::NAN));
         if let Some((lo, hi)) = d.data {
             let tolerance = self
@@ -946,8 +1002,10 @@ impl Coupling<'_> {
             }
         }
         Some(TemperatureRange {
-            min,
-            max,
+            fluid_min: fluid.min.0,
+            fluid_max: fluid.max.0,
+            solid_min: solid.min.0,
+            solid_max: solid.max.0,
             data_min,
             data_max,
         })
@@ -1051,6 +1109,45 @@ impl Coupling<'_> {
             advice,
         }
     }
+}
+
+/// The cut cells of the transfer's current configuration for a fluid with
+/// the interface heat exchange (tfsi_protocol::diagnostics): each coupling
+/// cell's coverage, points over the covered part of the partly covered ones,
+/// and the wetted boundary's points with their normals.
+fn cut_fields(transfer: &Transfer) -> Result<Vec<FieldData>, TransferError> {
+    let overlap = transfer.overlap()?;
+    let mut covered = vec![0.0; overlap.n_cells()];
+    let mut points = Vec::new();
+    for c in overlap.overlapped_cells() {
+        if overlap.fully_covered()[c] {
+            covered[c] = 2.0;
+            continue;
+        }
+        covered[c] = 1.0;
+        let (xs, ws) = overlap.cell(c);
+        for (x, w) in xs.iter().zip(ws) {
+            points.extend([c as f64, x[0], x[1], *w]);
+        }
+    }
+    let interface = transfer.interface()?;
+    let mut wetted = Vec::with_capacity(6 * interface.len());
+    for k in 0..interface.len() {
+        let (x, n) = (interface.points()[k], interface.normals()[k]);
+        wetted.extend([
+            interface.fluid_cells()[k] as f64,
+            x[0],
+            x[1],
+            interface.weights()[k],
+            n[0],
+            n[1],
+        ]);
+    }
+    Ok(vec![
+        FieldData::new(CUT_COVERED, 1, covered),
+        FieldData::new(CUT_OVERLAP, 4, points),
+        FieldData::new(INTERFACE_POINTS, 6, wetted),
+    ])
 }
 
 /// The step's heat over both participants (J, or J/m in 2D), if both

@@ -33,8 +33,9 @@ impl std::fmt::Display for Num {
 /// estimated contraction rate per iteration), `flags` (`;`-separated, see
 /// [`StepRecord::flags`]), the heat balance `heat_stored, heat_boundary,
 /// heat_source, heat_exchange_mismatch, heat_imbalance` (J, J/m in 2D) and
-/// `heat_imbalance_rel`, and `temperature_min, temperature_max, data_min,
-/// data_max` (K); NaN where a participant reports nothing. The residual
+/// `heat_imbalance_rel`, and `fluid_temperature_min, fluid_temperature_max,
+/// solid_temperature_min, solid_temperature_max, data_min, data_max` (K);
+/// NaN where a participant reports nothing. The residual
 /// fields and force
 /// components are those of the first row; later rows must match. Numbers
 /// are written in the shortest form that reads back to the same `f64`;
@@ -99,7 +100,8 @@ impl StepsCsv {
                 self.line.push_str(
                     ",heat_rate,dt,contraction,flags,heat_stored,heat_boundary,heat_source,\
                      heat_exchange_mismatch,heat_imbalance,heat_imbalance_rel,\
-                     temperature_min,temperature_max,data_min,data_max\n",
+                     fluid_temperature_min,fluid_temperature_max,solid_temperature_min,\
+                     solid_temperature_max,data_min,data_max\n",
                 );
                 self.columns = Some((fields, step.solid_force.len()));
             }
@@ -151,9 +153,16 @@ impl StepsCsv {
                 h.relative,
             ]
         });
-        let range = step
-            .temperature
-            .map_or([f64::NAN; 4], |r| [r.min, r.max, r.data_min, r.data_max]);
+        let range = step.temperature.map_or([f64::NAN; 6], |r| {
+            [
+                r.fluid_min,
+                r.fluid_max,
+                r.solid_min,
+                r.solid_max,
+                r.data_min,
+                r.data_max,
+            ]
+        });
         for v in heat.iter().chain(&range) {
             let _ = write!(self.line, ",{}", Num(*v));
         }

@@ -128,10 +128,17 @@ pub struct StepHeat {
 /// The accepted temperatures of a step against the bounds of the data.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TemperatureRange {
+    /// The fluid's lowest and highest (where it is water: with the interface
+    /// heat exchange, its dofs inside the solid carry an extension of the
+    /// water's field, not water).
     #[serde(with = "number_or_null")]
-    pub min: f64,
+    pub fluid_min: f64,
     #[serde(with = "number_or_null")]
-    pub max: f64,
+    pub fluid_max: f64,
+    #[serde(with = "number_or_null")]
+    pub solid_min: f64,
+    #[serde(with = "number_or_null")]
+    pub solid_max: f64,
     /// Lowest and highest initial or prescribed temperature of either
     /// participant so far (NaN where neither reports them).
     #[serde(with = "number_or_null")]
@@ -230,8 +237,10 @@ pub const STEP_SCHEMA: &str = r#"{
       "type": ["object", "null"],
       "description": "accepted temperatures against the data's bounds, K",
       "properties": {
-        "min": {"type": ["number", "null"]},
-        "max": {"type": ["number", "null"]},
+        "fluid_min": {"type": ["number", "null"]},
+        "fluid_max": {"type": ["number", "null"]},
+        "solid_min": {"type": ["number", "null"]},
+        "solid_max": {"type": ["number", "null"]},
         "data_min": {"type": ["number", "null"]},
         "data_max": {"type": ["number", "null"]}
       }

@@ -181,7 +181,7 @@ fn push_table(out: &mut String, rows: &[Vec<String>]) {
 }
 
 /// The columns after `heat_rate`, as steps.csv has them.
-const STEP_COLUMNS: [&str; 13] = [
+const STEP_COLUMNS: [&str; 15] = [
     "dt",
     "contraction",
     "flags",
@@ -191,8 +191,10 @@ const STEP_COLUMNS: [&str; 13] = [
     "heat_exchange_mismatch",
     "heat_imbalance",
     "heat_imbalance_rel",
-    "temperature_min",
-    "temperature_max",
+    "fluid_temperature_min",
+    "fluid_temperature_max",
+    "solid_temperature_min",
+    "solid_temperature_max",
     "data_min",
     "data_max",
 ];
@@ -208,9 +210,16 @@ fn step_columns(s: &StepRecord) -> Vec<String> {
             h.relative,
         ]
     });
-    let range = s
-        .temperature
-        .map_or([f64::NAN; 4], |r| [r.min, r.max, r.data_min, r.data_max]);
+    let range = s.temperature.map_or([f64::NAN; 6], |r| {
+        [
+            r.fluid_min,
+            r.fluid_max,
+            r.solid_min,
+            r.solid_max,
+            r.data_min,
+            r.data_max,
+        ]
+    });
     let number = |v: f64| format!("{v:.4e}");
     let mut out = vec![number(s.dt), number(s.contraction), {
         let f = s.flags.join(";");

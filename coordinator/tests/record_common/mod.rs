@@ -203,8 +203,10 @@ pub fn write_run(dir: &Path, stop_after: Option<usize>) -> (Run, Option<Recorder
                 relative: 0.1,
             }),
             temperature: Some(tfsi_coordinator::record::TemperatureRange {
-                min: 273.0,
-                max: 283.5,
+                fluid_min: 273.0,
+                fluid_max: 283.5,
+                solid_min: 273.25,
+                solid_max: 283.0,
                 data_min: 273.0,
                 data_max: 283.0,
             }),

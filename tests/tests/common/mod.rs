@@ -222,6 +222,13 @@ pub fn transient_two_blocks(steps: usize) -> String {
         .replace("analysis = \"steady\"", "analysis = \"quasi_static\"")
         .replace("cells = [40, 20]", "cells = [20, 10]")
         .replace("cells = [20, 20]", "cells = [10, 10]")
+        // Transient, the water needs a start: at the solid's reference
+        // temperature, between the walls' 300 and 310 K (the default, 0 K,
+        // undershoots below absolute zero, which ends a run).
+        .replace(
+            "[fluid.boundary.left]",
+            "[fluid.initial]\ntemperature = 305.0\n\n[fluid.boundary.left]",
+        )
 }
 
 /// How `coordinator up` in `launch = "manual"` mode says to start one
