@@ -337,6 +337,16 @@ fn recorded_settings(
     })?;
     let table: toml::Table = toml::from_str(text)
         .map_err(|e| setup(format!("the recorded config does not parse: {e}")))?;
+    let heat_exchange = table
+        .get("fluid")
+        .and_then(|f| f.get("overlap"))
+        .and_then(|o| o.get("heat_exchange"))
+        .and_then(|v| v.as_str());
+    if heat_exchange == Some("interface") {
+        return Err(setup(
+            "the run used `[fluid.overlap] heat_exchange = \"interface\"`, whose cut cells and interface fields are not recorded: it cannot be re-driven".to_string(),
+        ));
+    }
     let number = |section: &str, key: &str| {
         table
             .get(section)
@@ -637,8 +647,26 @@ fn drive(
     let mut steps = 0;
     for (k, &(step, iteration)) in iterations.iter().enumerate() {
         let inputs = source.inputs(step, iteration, &reg.reads)?;
-        // The same t as the coupling loop computes it, bit for bit.
-        let t = (step - 1) as f64 * dt;
+        // The step's start (the previous accepted step's end, as the
+        // coupling loop takes it) and the dt the iteration recorded; records
+        // without one ran at the config's dt from (step - 1) dt.
+        let recorded_dt = record
+            .iterations
+            .iter()
+            .find(|it| it.step == step && it.iteration == iteration)
+            .map(|it| it.dt)
+            .filter(|dt| dt.is_finite());
+        let (t, dt) = match recorded_dt {
+            Some(h) => (
+                if step == 1 {
+                    0.0
+                } else {
+                    accepted.get(&(step - 1)).copied().unwrap_or(f64::NAN)
+                },
+                h,
+            ),
+            None => ((step - 1) as f64 * dt, dt),
+        };
         let req = AdvanceRequest {
             step,
             iteration: iteration as u32,

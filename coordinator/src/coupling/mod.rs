@@ -564,6 +564,12 @@ impl Coupling<'_> {
             let g = sweep.g;
             let residuals = convergence.residuals(&y, &g, &fields);
             history.push(&convergence, &residuals);
+            tracing::debug!(
+                "step {} iteration {}: residuals {}",
+                at.slot.step,
+                iteration,
+                residual_list(&residuals)
+            );
             let converged = convergence.converged(&residuals);
             let last = converged || l + 1 == s.max_iterations;
 
