@@ -31,10 +31,8 @@ fn two_blocks_errors(refine: usize) -> (f64, f64, usize, f64) {
         .zip(&ts)
         .map(|(p, t)| (t - (310.0 - flux / 45.0 * (0.2 - p[0]))).abs())
         .fold(0.0, f64::max);
-    let csv = std::fs::read_to_string(run.join("steps.csv")).unwrap();
-    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
-    let iterations: usize = row[2].parse().unwrap();
-    let heat: f64 = row.last().unwrap().parse().unwrap();
+    let iterations = steps_column(&run, "iterations")[0] as usize;
+    let heat = steps_column(&run, "heat_rate")[0];
     (fluid_err, solid_err, iterations, heat)
 }
 
@@ -94,15 +92,7 @@ fn couette_matches_the_linear_velocity_and_heated_temperature_profile() {
         bump / 4.0
     );
     // Shear on the plate: mu U / h over its length 0.1 m, against the motion.
-    let csv = std::fs::read_to_string(run.join("steps.csv")).unwrap();
-    let row: Vec<f64> = csv
-        .lines()
-        .nth(1)
-        .unwrap()
-        .split(',')
-        .map(|v| v.parse().unwrap_or(f64::NAN))
-        .collect();
-    let force_x = row[row.len() - 3];
+    let force_x = steps_column(&run, "force_x")[0];
     assert!(
         (force_x + mu * u_plate / h * 0.1).abs() < 1e-3 * 0.1,
         "force {force_x}"

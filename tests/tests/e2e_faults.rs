@@ -139,7 +139,12 @@ fn start_long_two_blocks(name: &str) -> (std::process::Child, std::path::PathBuf
     let text = case("two_blocks")
         .replace("end_time = 1.0\ndt = 1.0", "end_time = 1000.0\ndt = 0.5")
         .replace("scheme = \"steady\"", "scheme = \"euler\"")
-        .replace("analysis = \"steady\"", "analysis = \"quasi_static\"");
+        .replace("analysis = \"steady\"", "analysis = \"quasi_static\"")
+        .replace(
+            "[fluid.boundary.left]",
+            "[fluid.initial]\ntemperature = 305.0\n\n[fluid.boundary.left]",
+        );
+    assert!(text.contains("[fluid.initial]"));
     spawn_up(name, &text)
 }
 

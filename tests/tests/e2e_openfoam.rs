@@ -223,15 +223,7 @@ fn couette_vtu_errors(run: &Path, recorded: &FluidFields) -> (f64, f64) {
 
 /// The plate's shear force (x) from steps.csv: -mu U / h over 0.1 m.
 fn couette_force(run: &Path) -> f64 {
-    let csv = std::fs::read_to_string(run.join("steps.csv")).unwrap();
-    let row: Vec<f64> = csv
-        .lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .map(|v| v.parse().unwrap_or(f64::NAN))
-        .collect();
-    row[row.len() - 3]
+    *steps_column(run, "force_x").last().unwrap()
 }
 
 /// The profile u(y), T(y) of a run at the OpenFOAM cell centres `at` (the
@@ -415,17 +407,9 @@ fn two_blocks_error(f: &FluidFields) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Heat into the solid (W/m), the last column of steps.csv.
+/// Heat into the solid (W/m) in the last step (steps.csv).
 fn solid_heat(run: &Path) -> f64 {
-    let csv = std::fs::read_to_string(run.join("steps.csv")).unwrap();
-    csv.lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .next_back()
-        .unwrap()
-        .parse()
-        .unwrap()
+    *steps_column(run, "heat_rate").last().unwrap()
 }
 
 #[test]
@@ -1111,11 +1095,17 @@ fn killing_openfoam_mid_run_ends_up_naming_the_fluid() {
     if !openfoam_ready("OpenFOAM end-to-end test") {
         return;
     }
-    // Many short steps, so that the run is still going when it is killed.
+    // Many short steps, so that the run is still going when it is killed
+    // (accepted as they come: at dt = 1e-3 s the steady case's temperature
+    // does not converge in 30 iterations, which is not this test's subject).
     let text = edit(
-        &edit(&openfoam_case("couette"), "dt = 1e9", "dt = 1e-3"),
-        "end_time = 1e9",
-        "end_time = 1000.0",
+        &edit(
+            &edit(&openfoam_case("couette"), "dt = 1e9", "dt = 1e-3"),
+            "end_time = 1e9",
+            "end_time = 1000.0",
+        ),
+        "[coupling]\n",
+        "[coupling]\non_unconverged = \"accept\"\n",
     );
     let (mut child, run) = spawn_up("foam-killed", &text);
     // Wait for a few accepted steps.

@@ -85,12 +85,7 @@ fn flow_regimes_fast_inlet_parabola_constriction_and_heat_into_the_rock() {
         .iter()
         .fold((f64::MAX, f64::MIN), |(a, b), &t| (a.min(t), b.max(t)));
     let tmean = ts.iter().sum::<f64>() / ts.len() as f64;
-    let csv = std::fs::read_to_string(run.join("steps.csv")).unwrap();
-    let heat: Vec<f64> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
-        .collect();
+    let heat = steps_column(&run, "heat_rate");
     eprintln!(
         "3.3 fast, coarse: inlet max error {:.2e} of the peak; gap flux {flux:.4e} vs inlet {flux_in:.4e} m^2/s; gap peak {:.4} cm/s = {:.3} x inlet peak; |u| in rock <= {in_rock:.2e}; solid T {tmin:.3}..{tmax:.3} K, mean {tmean:.3}; heat into the rock {:?} W/m",
         inlet_err / peak_in,

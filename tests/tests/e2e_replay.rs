@@ -57,11 +57,31 @@ fn summary_matches_csv(run: &Path) -> usize {
     for (row, csv_row) in rows.iter().zip(&csv_rows) {
         assert_eq!(row.len(), header.len());
         for (c, name) in csv_header.iter().enumerate() {
+            if *name == "flags" {
+                // Text: `;`-joined in the csv, `-` for none in the summary.
+                let shown = row[header.iter().position(|h| h == name).unwrap()];
+                let want = if csv_row[c].is_empty() {
+                    "-"
+                } else {
+                    csv_row[c]
+                };
+                assert_eq!(shown, want, "step {}: flags", csv_row[1]);
+                continue;
+            }
             let s = header
                 .iter()
                 .position(|h| h == name)
                 .unwrap_or_else(|| panic!("summary has no column {name}: {header:?}"));
             let (a, b) = (summary_value(row[s]), csv_value(csv_row[c]));
+            if a.is_nan() || b.is_nan() {
+                assert!(
+                    a.is_nan() && b.is_nan(),
+                    "step {}: {name} {a} vs {b}",
+                    csv_row[1]
+                );
+                compared += 1;
+                continue;
+            }
             let digits = if *name == "time" { 6 } else { 4 };
             let tol = 0.5001 * 10f64.powi(-digits) * b.abs();
             assert!(

@@ -101,6 +101,21 @@ fn up_command(name: &str, text: &str) -> (Command, PathBuf) {
     (command, run)
 }
 
+/// Column `name` of a run's steps.csv, one value per step (by the header:
+/// the columns are named, their order is not the tests' business).
+pub fn steps_column(run: &Path, name: &str) -> Vec<f64> {
+    let csv = std::fs::read_to_string(run.join("steps.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("steps.csv has no column {name}: {header:?}"));
+    lines
+        .map(|l| l.split(',').nth(k).unwrap().parse().unwrap_or(f64::NAN))
+        .collect()
+}
+
 /// Run `coordinator up` on `text` to its end; returns the output and the
 /// run directory.
 pub fn up(name: &str, text: &str) -> (Output, PathBuf) {
