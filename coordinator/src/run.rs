@@ -620,6 +620,8 @@ fn drive(
         fluid_specific_heat,
         heat_distribution: cfg.coupling.heat_distribution,
         interface_heat: cfg.interface_heat_exchange(),
+        reference_temperature: initial.temperature.iter().sum::<f64>()
+            / initial.temperature.len().max(1) as f64,
         temperature_bounds_tolerance: cfg.coupling.temperature_bounds_tolerance,
     };
     let bar = progress_bar(settings.nominal_steps(), quiet);

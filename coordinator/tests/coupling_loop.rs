@@ -142,6 +142,7 @@ impl Case {
                 fluid_specific_heat: 4200.0,
                 heat_distribution: HeatDistribution::default(),
                 interface_heat: false,
+                reference_temperature: 350.0,
                 temperature_bounds_tolerance: None,
             },
             lambda_per_second,

@@ -256,6 +256,11 @@ impl FluidParticipant {
                 "`[overlap] heat_exchange = \"interface\"` but the coordinator sent no cut cells (`{CUT_COVERED}`)"
             ));
         }
+        if let Some(t) = get(tfsi_protocol::diagnostics::REFERENCE_TEMPERATURE) {
+            if let Some(&t) = t.values.first() {
+                self.solver.set_reference_temperature(t);
+            }
+        }
         if let Some(t) = get(INTERFACE_TEMPERATURE) {
             self.solver
                 .set_interface_temperature(t.values.clone())

@@ -206,6 +206,8 @@ pub struct FluidSolver {
     cut: Option<CutGeometry>,
     interface_temperature: Vec<f64>,
     interface_flux: Vec<f64>,
+    /// The temperature the heat balance counts advected heat from (K).
+    reference_temperature: f64,
     /// Solid fraction for outputs when the coupling supplies it.
     solid_fraction_override: Option<Vec<f64>>,
     /// Prescribed by a BC: velocity per (component, dof) at `c * n_dofs + dof`,
@@ -465,6 +467,7 @@ impl FluidSolver {
             cut: None,
             interface_temperature: Vec::new(),
             interface_flux: Vec::new(),
+            reference_temperature: 0.0,
             solid_fraction_override: None,
             velocity_prescribed,
             temperature_prescribed,
@@ -706,6 +709,12 @@ impl FluidSolver {
         }
         self.interface_temperature = t;
         Ok(())
+    }
+
+    /// The temperature the heat balance counts advected heat from (K;
+    /// tfsi_protocol::diagnostics::REFERENCE_TEMPERATURE).
+    pub fn set_reference_temperature(&mut self, t: f64) {
+        self.reference_temperature = t;
     }
 
     /// The last step's heat flux into the solid at the interface points
@@ -1656,8 +1665,9 @@ impl FluidSolver {
     ///   per dof, W/m^3, zero where a boundary condition prescribes the
     ///   temperature).
     ///
-    /// What the equation does not conserve remains: ∫ rho c T div u, the
-    /// heat of the volume a not exactly solenoidal discrete velocity makes.
+    /// What the equation does not conserve remains: ∫ rho c (T - T_ref)
+    /// div u, the heat of the volume a not exactly solenoidal discrete
+    /// velocity makes.
     #[allow(clippy::too_many_arguments)]
     fn heat_balance(
         &self,
@@ -1677,7 +1687,8 @@ impl FluidSolver {
         let mu = mat.viscosity;
         let m = a0 / dt;
         let dissipation = self.config.solver.viscous_dissipation;
-        // Per cell: storage, advection u·∇T, T div u and dissipation.
+        let t_ref = self.reference_temperature;
+        // Per cell: storage, advection u·∇T, (T - T_ref) div u and dissipation.
         let totals: [f64; 4] = s
             .cells
             .par_iter()
@@ -1706,7 +1717,7 @@ impl FluidSolver {
                     let jxw = p.jxw;
                     out[0] += jxw * rc_stored * (m * t - hq);
                     out[1] += jxw * rc * (w[0] * grad_t[0] + w[1] * grad_t[1]);
-                    out[2] += jxw * rc * t * (grad_u[0][0] + grad_u[1][1]);
+                    out[2] += jxw * rc * (t - t_ref) * (grad_u[0][0] + grad_u[1][1]);
                     if dissipation {
                         let shear = grad_u[0][1] + grad_u[1][0];
                         out[3] += jxw

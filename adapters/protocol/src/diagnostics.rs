@@ -24,6 +24,14 @@ pub const HEAT_BALANCE: &str = "heat_balance";
 /// A conservative participant has stored = boundary + source + exchanged.
 pub const HEAT_BALANCE_TERMS: [&str; 4] = ["stored", "boundary", "source", "exchanged"];
 
+/// The temperature (K) a fluid's heat balance counts advected heat from,
+/// sent with every advance (one value): volume a not exactly solenoidal
+/// velocity makes or removes (a dilating solid's, Taylor-Hood's) carries
+/// rho c (T - T_ref), so that a uniform temperature at T_ref moves no heat
+/// whatever the velocity does. The coordinator sends the solid's initial
+/// mean temperature; without it a fluid counts from 0 K.
+pub const REFERENCE_TEMPERATURE: &str = "reference_temperature";
+
 /// Name of the field with the bounds of a participant's temperature data:
 /// [lowest, highest] over its initial field and every prescribed boundary
 /// temperature so far (K). Where no heat is made inside and no heat flux is

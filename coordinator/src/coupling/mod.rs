@@ -38,7 +38,7 @@ use crate::transfer::heat_load::{HeatDistribution, HeatLoad};
 use crate::transfer::{Transfer, TransferError};
 use tfsi_protocol::diagnostics::{
     bounds_from_fields, CUT_COVERED, CUT_OVERLAP, INTERFACE_HEAT_FLUX, INTERFACE_POINTS,
-    INTERFACE_TEMPERATURE,
+    INTERFACE_TEMPERATURE, REFERENCE_TEMPERATURE,
 };
 use tfsi_protocol::HeatBalance;
 
@@ -179,6 +179,10 @@ pub struct CouplingSettings {
     /// fluid's `[overlap] heat_exchange = "interface"`) rather than by the
     /// volume penalty.
     pub interface_heat: bool,
+    /// K the fluid's heat balance counts advected heat from
+    /// (tfsi_protocol::diagnostics::REFERENCE_TEMPERATURE): the solid's
+    /// initial mean temperature.
+    pub reference_temperature: f64,
     /// K a temperature may lie outside the data's bounds before the step is
     /// flagged `out_of_bounds`; None: a thousandth of the data's span (at
     /// least 1 mK).
@@ -707,6 +711,7 @@ impl Coupling<'_> {
             FieldData::new("solid_velocity", dim, u_target.clone()),
             FieldData::new("solid_temperature", 1, t_target.clone()),
             FieldData::new("solid_fraction", 1, chi.clone()),
+            FieldData::new(REFERENCE_TEMPERATURE, 1, vec![s.reference_temperature]),
         ];
         if s.interface_heat {
             if !*cut_current {
