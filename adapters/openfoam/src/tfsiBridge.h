@@ -43,11 +43,15 @@ int tfsi_bridge_wait(TfsiRequest* request, uint64_t n_cells, double* chi,
                      double* velocity, double* temperature, double* fraction,
                      char* err, size_t err_len);
 
+/* heat_balance: [stored, boundary, source, exchanged] (W per unit depth)
+   or NULL (not sent); temperature_bounds: [lowest, highest] (K) or NULL. */
 int tfsi_bridge_reply_advance(uint64_t n_cells, const double* velocity,
                               const double* temperature,
-                              const double* pressure, double solve_seconds,
-                              double adapter_seconds, char* err,
-                              size_t err_len);
+                              const double* pressure,
+                              const double* heat_balance,
+                              const double* temperature_bounds,
+                              double solve_seconds, double adapter_seconds,
+                              char* err, size_t err_len);
 
 int tfsi_bridge_reply_ok(char* err, size_t err_len);
 

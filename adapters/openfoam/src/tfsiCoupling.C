@@ -2,6 +2,9 @@
 #include "tfsiBridge.h"
 #include "tfsiPenaltyData.H"
 #include "fixedGradientFvPatchFields.H"
+#include "fixedValueFvPatchFields.H"
+#include "mixedFvPatchFields.H"
+#include "fvcDdt.H"
 #include "addToRunTimeSelectionTable.H"
 
 #include <cstdlib>
@@ -127,24 +130,17 @@ void restoreBoundary(Boundary& bf, const Foam::List<Foam::Field<Type>>& values)
 template<class GeoField>
 void Foam::functionObjects::FieldState<GeoField>::save(const GeoField& f)
 {
-    internal_ = f.primitiveField();
-    saveBoundary(f.boundaryField(), boundary_);
-    saveGradients(f.boundaryField(), gradients_);
-    hasOld_ = f.nOldTimes() > 0;
-    if (f.nOldTimes() > 1)
+    levels_.resize(f.nOldTimes() + 1);
+    const GeoField* level = &f;
+    for (std::size_t k = 0; k < levels_.size(); ++k)
     {
-        OStringStream msg;
-        msg << "field " << f.name() << " keeps " << f.nOldTimes()
-            << " old time levels; the coupling rewinds one: use the Euler"
-            << " ddtScheme";
-        fail(msg.str());
-    }
-    if (hasOld_)
-    {
-        const GeoField& o = f.oldTime();
-        oldInternal_ = o.primitiveField();
-        saveBoundary(o.boundaryField(), oldBoundary_);
-        saveGradients(o.boundaryField(), oldGradients_);
+        if (k > 0)
+        {
+            level = &level->oldTime();
+        }
+        levels_[k].internal = level->primitiveField();
+        saveBoundary(level->boundaryField(), levels_[k].boundary);
+        saveGradients(level->boundaryField(), levels_[k].gradients);
     }
 }
 
@@ -152,17 +148,20 @@ void Foam::functionObjects::FieldState<GeoField>::save(const GeoField& f)
 template<class GeoField>
 void Foam::functionObjects::FieldState<GeoField>::restore(GeoField& f) const
 {
-    // The time has been set back already, so this assignment stores the
-    // (discarded) current values as old time first; old time follows.
-    f.primitiveFieldRef() = internal_;
-    restoreBoundary(f.boundaryFieldRef(), boundary_);
-    restoreGradients(f.boundaryFieldRef(), gradients_);
-    if (hasOld_)
+    // The time has been set back already, so the first assignment moves the
+    // (discarded) current values to old time and each old level one further
+    // back; the saved levels then overwrite them. The solver's next access
+    // in the step moves them once more, as after the checkpoint's own step.
+    GeoField* level = &f;
+    for (std::size_t k = 0; k < levels_.size(); ++k)
     {
-        GeoField& o = f.oldTime();
-        o.primitiveFieldRef() = oldInternal_;
-        restoreBoundary(o.boundaryFieldRef(), oldBoundary_);
-        restoreGradients(o.boundaryFieldRef(), oldGradients_);
+        if (k > 0)
+        {
+            level = &level->oldTime();
+        }
+        level->primitiveFieldRef() = levels_[k].internal;
+        restoreBoundary(level->boundaryFieldRef(), levels_[k].boundary);
+        restoreGradients(level->boundaryFieldRef(), levels_[k].gradients);
     }
 }
 
@@ -187,14 +186,21 @@ Foam::functionObjects::tfsiCoupling::tfsiCoupling
     cells_(mesh_.nCells()),
     checkpointTime_(runTime.value()),
     checkpointIndex_(runTime.timeIndex()),
+    checkpointTimeState_(runTime),
     solving_(false),
     step_(0),
+    stepDt_(runTime.deltaTValue()),
     ended_(false),
     stepsCommitted_(0),
     solveStart_(clock::now()),
-    adapterSeconds_(0)
+    adapterSeconds_(0),
+    committedLowest_(GREAT),
+    committedHighest_(-GREAT),
+    stepLowest_(GREAT),
+    stepHighest_(-GREAT)
 {
     read(dict);
+    checkDdtSchemes();
 
     solidFraction_.reset
     (
@@ -212,6 +218,11 @@ Foam::functionObjects::tfsiCoupling::tfsiCoupling
             dimensionedScalar(dimless, Zero)
         )
     );
+
+    const volScalarField& T = mesh_.lookupObject<volScalarField>(TName_);
+    committedLowest_ = gMin(T.primitiveField());
+    committedHighest_ = gMax(T.primitiveField());
+    widenByPrescribed(committedLowest_, committedHighest_);
 
     startBridge();
     startOutput();
@@ -235,7 +246,7 @@ bool Foam::functionObjects::tfsiCoupling::read(const dictionary& dict)
             << "rho must be positive (kg/m3), got " << rho_
             << exit(FatalIOError);
     }
-    // For the penalty densities of fluid.pvd only (0: not written).
+    // For the penalty heat of fluid.pvd and the heat balance (0: neither).
     Cp_ = dict.lookupOrDefault<scalar>("Cp", 0);
     penaltyRelaxationTime_ = dict.lookupOrDefault<scalar>
     (
@@ -249,6 +260,133 @@ bool Foam::functionObjects::tfsiCoupling::read(const dictionary& dict)
         "checkpointFields",
         wordList({"U", "p_rgh", "T", "p", "rhok", "alphat", "phi"})
     );
+    return true;
+}
+
+
+void Foam::functionObjects::tfsiCoupling::checkDdtSchemes() const
+{
+    for (const word& field : {UName_, TName_})
+    {
+        const word ddt("ddt(" + field + ")");
+        const word scheme(mesh_.ddtScheme(ddt));
+        if (scheme != "Euler" && scheme != "backward")
+        {
+            OStringStream msg;
+            msg << "ddtSchemes: " << ddt << " is " << scheme << "; the"
+                << " coupling rewinds a step with Euler or backward only"
+                << " (their state is the fields' old time levels)";
+            fail(msg.str());
+        }
+    }
+}
+
+
+void Foam::functionObjects::tfsiCoupling::widenByPrescribed
+(
+    scalar& lo,
+    scalar& hi
+) const
+{
+    const volScalarField& T = mesh_.lookupObject<volScalarField>(TName_);
+    forAll(T.boundaryField(), patchi)
+    {
+        const fvPatchScalarField& Tb = T.boundaryField()[patchi];
+        if (Tb.coupled())
+        {
+            continue;
+        }
+        if (isA<fixedValueFvPatchScalarField>(Tb))
+        {
+            forAll(Tb, i)
+            {
+                lo = min(lo, Tb[i]);
+                hi = max(hi, Tb[i]);
+            }
+        }
+        else if (isA<mixedFvPatchScalarField>(Tb))
+        {
+            // inletOutlet among them: the inlet value where water enters.
+            const mixedFvPatchScalarField& m =
+                refCast<const mixedFvPatchScalarField>(Tb);
+            forAll(m, i)
+            {
+                if (m.valueFraction()[i] > 0)
+                {
+                    lo = min(lo, m.refValue()[i]);
+                    hi = max(hi, m.refValue()[i]);
+                }
+            }
+        }
+    }
+    reduce(lo, minOp<scalar>());
+    reduce(hi, maxOp<scalar>());
+}
+
+
+bool Foam::functionObjects::tfsiCoupling::heatBalance
+(
+    FixedList<scalar, 4>& balance
+) const
+{
+    // T's equation, kinematic, summed over the cells: the internal faces'
+    // fluxes cancel, so the storage equals what the boundary faces let in
+    // (conduction alphaEff |Sf| snGrad(T), advection phi T_b, the face values
+    // the convection scheme's boundary coefficients give), the source and
+    // the penalty, to the linear solver's tolerance. Times rho c, per unit
+    // depth.
+    const tfsi::EnergyTerms& e = tfsi::EnergyTerms::get();
+    const tfsi::PenaltyData& d = tfsi::PenaltyData::get();
+    if (e.timeIndex != time_.timeIndex() || !(Cp_ > 0) || !d.ready)
+    {
+        return false;
+    }
+    const volScalarField& T = mesh_.lookupObject<volScalarField>(TName_);
+    // The cases are one cell thick: per unit depth is per this thickness.
+    const scalar depth = mesh_.bounds().span().z();
+    const scalarField& V = mesh_.V().field();
+    const scalarField& Tc = T.primitiveField();
+    // The ddt scheme's own rate: (T - T_old)/dt with Euler, the backward
+    // combination of three levels with backward.
+    const scalarField rate(fvc::ddt(T)().primitiveField());
+
+    scalar stored = 0, boundary = 0, source = 0, exchanged = 0;
+    forAll(V, celli)
+    {
+        const scalar kept = e.heatStorage ? 1 : 1 - d.chi[celli];
+        stored += kept*V[celli]*rate[celli];
+        source += V[celli]*e.source[celli];
+        // What the penalty takes, in the form the coordinator turns into the
+        // solid's load: chi V (T - T_s)/eps.
+        exchanged -=
+            d.chi[celli]*V[celli]*(Tc[celli] - d.temperature[celli])
+           /e.relaxationTime;
+    }
+    forAll(T.boundaryField(), patchi)
+    {
+        const fvPatchScalarField& Tb = T.boundaryField()[patchi];
+        if (Tb.coupled() || Tb.empty())
+        {
+            continue;
+        }
+        const scalarField snGrad(Tb.snGrad());
+        const scalarField& magSf = mesh_.magSf().boundaryField()[patchi];
+        const scalarField& alpha = e.boundaryDiffusivity[patchi];
+        const scalarField& phi = e.boundaryFlux[patchi];
+        forAll(Tb, i)
+        {
+            boundary += alpha[i]*magSf[i]*snGrad[i] - phi[i]*Tb[i];
+        }
+    }
+    reduce(stored, sumOp<scalar>());
+    reduce(boundary, sumOp<scalar>());
+    reduce(source, sumOp<scalar>());
+    reduce(exchanged, sumOp<scalar>());
+    const scalar scale = rho_*Cp_/depth;
+    balance[0] = scale*stored;
+    balance[1] = scale*boundary;
+    balance[2] = scale*source;
+    balance[3] = scale*exchanged;
     return true;
 }
 
@@ -482,6 +620,7 @@ void Foam::functionObjects::tfsiCoupling::saveCheckpoint()
     }
     checkpointTime_ = time_.value();
     checkpointIndex_ = time_.timeIndex();
+    checkpointTimeState_ = time_;
 }
 
 
@@ -489,6 +628,10 @@ void Foam::functionObjects::tfsiCoupling::restoreCheckpoint()
 {
     // Time first: assigning a field then sees a new time index and moves
     // its values to old time, which the saved old time then overwrites.
+    // The whole TimeState: the next ++runTime makes deltaT0 the committed
+    // step's dt from deltaTSave (a bare setTime would leave there the dt of
+    // the attempt being discarded).
+    static_cast<TimeState&>(time()) = checkpointTimeState_;
     time().setTime(checkpointTime_, checkpointIndex_);
     for (const FieldState<volScalarField>& s : scalarStates_)
     {
@@ -543,6 +686,13 @@ void Foam::functionObjects::tfsiCoupling::replyAdvance(double solveSeconds)
     List<scalar> allT, allP;
     gatherFields(velocity, allT, allP);
 
+    FixedList<scalar, 4> balance(Zero);
+    const bool balanced = heatBalance(balance);
+    stepLowest_ = committedLowest_;
+    stepHighest_ = committedHighest_;
+    widenByPrescribed(stepLowest_, stepHighest_);
+    const double bounds[2] = {stepLowest_, stepHighest_};
+
     if (Pstream::master())
     {
         const label n = cells_.size();
@@ -551,7 +701,8 @@ void Foam::functionObjects::tfsiCoupling::replyAdvance(double solveSeconds)
         (
             tfsi_bridge_reply_advance
             (
-                n, velocity.data(), allT.cdata(), allP.cdata(), solveSeconds,
+                n, velocity.data(), allT.cdata(), allP.cdata(),
+                balanced ? balance.cdata() : nullptr, bounds, solveSeconds,
                 adapterSeconds_ + secondsSince(t0), message, messageSize
             ) != 0
         )
@@ -568,7 +719,6 @@ bool Foam::functionObjects::tfsiCoupling::serve()
 {
     const label nLocal = mesh_.nCells();
     const label nAll = cells_.size();
-    const scalar dt = time_.deltaTValue();
     while (true)
     {
         List<scalar> header(5, Zero);
@@ -613,6 +763,9 @@ bool Foam::functionObjects::tfsiCoupling::serve()
         const int kind = int(header[0]);
         const uint64_t step = uint64_t(header[2]);
         const scalar t = header[3];
+        // An advance's times are judged against its own dt, a commit's
+        // against the advanced step's.
+        const scalar dt = kind == TFSI_ADVANCE ? header[4] : stepDt_;
         const scalar tTolerance = 1e-6*dt + 1e-12*mag(t);
 
         if (kind == TFSI_ERROR)
@@ -624,12 +777,10 @@ bool Foam::functionObjects::tfsiCoupling::serve()
         else if (kind == TFSI_ADVANCE)
         {
             OStringStream problem;
-            if (mag(header[4] - dt) > 1e-9*dt)
+            if (!(dt > 0) || dt > GREAT)
             {
-                problem << "the request's dt " << header[4]
-                    << " s differs from the case's deltaT " << dt
-                    << " s; prepare the case with the coordinator's dt"
-                    << " (adapters/openfoam/prepare_case.sh)";
+                problem << "advance of step " << label(step)
+                    << " with dt = " << dt << " s; dt must be positive";
             }
             else if (solving_ && step != step_)
             {
@@ -652,8 +803,12 @@ bool Foam::functionObjects::tfsiCoupling::serve()
             {
                 restoreCheckpoint();
             }
+            // Before ++runTime: the step's size, whatever the case's deltaT
+            // or the last attempt's.
+            time().setDeltaT(dt, false);
             solving_ = true;
             step_ = step;
+            stepDt_ = dt;
 
             scalarField chi(nLocal), ux(nLocal), uy(nLocal), T(nLocal);
             scalarField fraction(nLocal);
@@ -697,7 +852,12 @@ bool Foam::functionObjects::tfsiCoupling::serve()
                 replyFailed(problem.str());
                 continue;
             }
+            // The coordinator's clock (t_n + dt to round-off): the next
+            // step starts where it says.
+            time().setTime(t, time_.timeIndex());
             saveCheckpoint();
+            committedLowest_ = stepLowest_;
+            committedHighest_ = stepHighest_;
             solving_ = false;
             ++stepsCommitted_;
             replyOk();

@@ -4,13 +4,24 @@
     coordinator's next request, served by the Rust bridge on a background
     thread:
 
-      advance (new step)   set the penalty data, let the solver take the step
-      advance (same step)  rewind to t_n, restore the fields, solve again
-      commit               accept the step: it becomes the new checkpoint
+      advance (new step)   set the penalty data and the request's dt, let the
+                           solver take the step
+      advance (same step)  rewind to t_n (time state, fields and all their
+                           old time levels), solve again with the request's dt
+      commit               accept the step at the coordinator's t: it becomes
+                           the new checkpoint
       finish               write the committed state and end the run
 
-    A step repeated with identical inputs gives bitwise-identical fields.
-    In parallel the master gathers the cells and scatters the inputs.
+    Every advance may take its own dt (the coordinator cuts the last step to
+    land on its end time and halves a step that did not converge): the
+    checkpoint keeps OpenFOAM's whole TimeState, so that a repeated or
+    shortened step sees the previous step's size (deltaT0, which the
+    backward scheme reads) as the first attempt did. A step repeated with
+    identical inputs gives bitwise-identical fields, whatever was tried in
+    between. Each answer carries the step's heat balance (T's equation's
+    terms as the finite volumes count them, W per unit depth) and the bounds
+    of the temperature data (tfsi_protocol::diagnostics). In parallel the
+    master gathers the cells and scatters the inputs.
 
     system/controlDict:
         libs ("libtfsiFoam.so");
@@ -22,6 +33,8 @@
                 type      tfsiCoupling;
                 libs      ("libtfsiFoam.so");
                 rho       1000;        // kg/m3: pressure out = rho * p (Pa)
+                Cp        4200;        // J/(kg K): penalty heat, heat balance
+                penaltyRelaxationTime 1e-6;    // s: fluid.pvd's densities
             }
         }
 */
@@ -33,6 +46,8 @@
 #include "volFields.H"
 #include "surfaceFields.H"
 #include "PtrList.H"
+#include "FixedList.H"
+#include "TimeState.H"
 
 #include <chrono>
 #include <cstdint>
@@ -43,21 +58,23 @@ namespace Foam
 namespace functionObjects
 {
 
-//- A field's values (internal, boundary, fixed gradients) and those of its
-//  old time, to rewind a time step exactly.
+//- A field's values (internal, boundary, fixed gradients) and those of each
+//  of its old time levels, to rewind a time step exactly.
 template<class GeoField>
 class FieldState
 {
     typedef typename GeoField::value_type Type;
 
+    struct Level
+    {
+        Field<Type> internal;
+        List<Field<Type>> boundary;
+        List<Field<Type>> gradients;
+    };
+
     word name_;
-    Field<Type> internal_;
-    List<Field<Type>> boundary_;
-    List<Field<Type>> gradients_;
-    bool hasOld_ = false;
-    Field<Type> oldInternal_;
-    List<Field<Type>> oldBoundary_;
-    List<Field<Type>> oldGradients_;
+    //- The current values, then the old time levels (old, old-old, ...)
+    std::vector<Level> levels_;
 
 public:
     explicit FieldState(const word& name) : name_(name) {}
@@ -75,6 +92,7 @@ class tfsiCoupling
 
     // Settings
     scalar rho_;
+    //- J/(kg K): the penalty heat and the heat balance (0: neither)
     scalar Cp_;
     scalar penaltyRelaxationTime_;
     word UName_;
@@ -88,6 +106,8 @@ class tfsiCoupling
     // Checkpoint at t_n
     scalar checkpointTime_;
     label checkpointIndex_;
+    //- Time value, index, deltaT, deltaT0 and deltaTSave at t_n
+    TimeState checkpointTimeState_;
     PtrList<FieldState<volScalarField>> scalarStates_;
     PtrList<FieldState<volVectorField>> vectorStates_;
     PtrList<FieldState<surfaceScalarField>> fluxStates_;
@@ -95,12 +115,21 @@ class tfsiCoupling
     // Protocol state
     bool solving_;      // a step was handed to the solver, not yet committed
     uint64_t step_;
+    scalar stepDt_;     // its dt
     bool ended_;
     label stepsCommitted_;
 
     // Timings of the current advance
     clock::time_point solveStart_;
     double adapterSeconds_;
+
+    // Bounds of the temperature data (K): the initial field and every
+    // prescribed boundary temperature up to the committed step, and up to
+    // the step being solved
+    scalar committedLowest_;
+    scalar committedHighest_;
+    scalar stepLowest_;
+    scalar stepHighest_;
 
     autoPtr<volScalarField> solidFraction_;
 
@@ -113,6 +142,21 @@ class tfsiCoupling
     void startOutput();
     void saveCheckpoint();
     void restoreCheckpoint();
+
+    //- Refuse ddt schemes whose state the checkpoint does not hold (only
+    //  Euler and backward keep theirs in the fields' old time levels).
+    void checkDdtSchemes() const;
+
+    //- Widen [lo, hi] by T's prescribed boundary values now (fixedValue
+    //  patches, and mixed ones where they prescribe the value), over all
+    //  ranks.
+    void widenByPrescribed(scalar& lo, scalar& hi) const;
+
+    //- The step's heat balance [stored, boundary, source, exchanged] (W per
+    //  unit depth) from T's equation as the fvOption recorded it and the
+    //  solved fields; false when it cannot be had (no tfsiPenalty on T, or
+    //  Cp not given). Collective.
+    bool heatBalance(FixedList<scalar, 4>& balance) const;
 
     //- Serve requests until the solver has to take a step (true) or the run
     //  ends (false).
@@ -128,7 +172,8 @@ class tfsiCoupling
         List<scalar>& p
     ) const;
 
-    //- Gather U, T, p and answer the pending advance.
+    //- Gather U, T, p, the heat balance and the temperature bounds and
+    //  answer the pending advance.
     void replyAdvance(double solveSeconds);
 
     //- Master: reply; errors in the reply itself are fatal.

@@ -2,6 +2,7 @@
 #include "tfsiPenaltyData.H"
 #include "fvMatrices.H"
 #include "fvmSup.H"
+#include "fvmDdt.H"
 #include "fvcGrad.H"
 #include "volFields.H"
 #include "surfaceFields.H"
@@ -253,9 +254,52 @@ void Foam::fv::tfsiPenalty::addSup(fvMatrix<vector>& eqn, const label fieldi)
 }
 
 
+void Foam::fv::tfsiPenalty::recordEnergyTerms(const scalarField& source) const
+{
+    // The solver's names: phi is the flux of the convection term, alphaEff
+    // the diffusivity of the laplacian (a registered temporary while T's
+    // equation is assembled, which is when fvOptions(T) runs).
+    tfsi::EnergyTerms& e = tfsi::EnergyTerms::get();
+    if
+    (
+        !mesh_.foundObject<surfaceScalarField>("phi")
+     || !mesh_.foundObject<volScalarField>("alphaEff")
+    )
+    {
+        e.timeIndex = -1;
+        return;
+    }
+    const surfaceScalarField& phi =
+        mesh_.lookupObject<surfaceScalarField>("phi");
+    const volScalarField& alphaEff =
+        mesh_.lookupObject<volScalarField>("alphaEff");
+    const fvBoundaryMesh& patches = mesh_.boundary();
+    e.timeIndex = mesh_.time().timeIndex();
+    e.relaxationTime = relaxationTime_;
+    e.heatStorage = heatStorage_;
+    e.source = source;
+    e.boundaryFlux.setSize(patches.size());
+    e.boundaryDiffusivity.setSize(patches.size());
+    forAll(patches, patchi)
+    {
+        if (patches[patchi].coupled())
+        {
+            e.boundaryFlux[patchi].clear();
+            e.boundaryDiffusivity[patchi].clear();
+        }
+        else
+        {
+            e.boundaryFlux[patchi] = phi.boundaryField()[patchi];
+            e.boundaryDiffusivity[patchi] = alphaEff.boundaryField()[patchi];
+        }
+    }
+}
+
+
 void Foam::fv::tfsiPenalty::addSup(fvMatrix<scalar>& eqn, const label fieldi)
 {
     const tfsi::PenaltyData& d = checkedData(mesh_);
+    const volScalarField& T = eqn.psi();
 
     volScalarField::Internal su
     (
@@ -270,6 +314,7 @@ void Foam::fv::tfsiPenalty::addSup(fvMatrix<scalar>& eqn, const label fieldi)
         su.field() =
             (2*nu_/Cp_)*magSqr(symm(fvc::grad(U)))().primitiveField();
     }
+    recordEnergyTerms(su.field());
     if (!d.ready)
     {
         eqn += su;
@@ -285,14 +330,18 @@ void Foam::fv::tfsiPenalty::addSup(fvMatrix<scalar>& eqn, const label fieldi)
     su.field() += coeff.field()*d.temperature;
     if (!heatStorage_)
     {
-        // + chi (T - T_old)/dt cancels that share of ddt(T): the cell
-        // keeps (1 - chi)/dt on its diagonal, never negative.
-        const scalar dt = mesh_.time().deltaTValue();
-        const volScalarField& T = eqn.psi();
-        su.field() -= d.chi/dt*T.oldTime().primitiveField();
-        coeff.field() -= d.chi/dt;
+        // + chi ddt(T), in the case's own ddt scheme, cancels that share of
+        // the storage: the cell keeps (1 - chi) of it, never negative.
+        volScalarField::Internal chi
+        (
+            IOobject(name_ + ":chi", mesh_.time().timeName(), mesh_),
+            mesh_,
+            dimensionedScalar(dimless, Zero)
+        );
+        chi.field() = d.chi;
+        eqn += chi*fvm::ddt(T);
     }
 
     eqn += su;
-    eqn -= fvm::Sp(coeff, eqn.psi());
+    eqn -= fvm::Sp(coeff, T);
 }

@@ -8,8 +8,12 @@
     coordinator (tfsiCoupling functionObject). Optionally adds the viscous
     dissipation 2 nu/Cp symm(grad U):symm(grad U) to T, which this solver's
     energy equation lacks. heatStorage no takes the penalised water's heat
-    storage out of T's equation, chi (T - T_old)/dt (Euler, the only ddt
-    scheme the coupling allows), leaving the overlap's storage to the solid.
+    storage out of T's equation, chi ddt(T) in the case's ddt scheme (chi
+    (T - T_old)/dt with Euler), leaving the overlap's storage to the solid.
+    Each time it adds its terms to T's equation it records what that
+    equation was assembled with (tfsi::EnergyTerms: its source, the boundary
+    flux and diffusivity, eps), from which tfsiCoupling reports the step's
+    heat balance.
 
     system/fvOptions:
         tfsi
@@ -68,6 +72,10 @@ class tfsiPenalty
 
     //- Update solidDilatation_ from the penalty data and U's boundary values
     void updateSolidDilatation(const volVectorField& U);
+
+    //- Record T's equation's terms (tfsi::EnergyTerms) with this source
+    //  (K/s per cell)
+    void recordEnergyTerms(const scalarField& source) const;
 
 public:
 

@@ -11,8 +11,8 @@ use std::thread::JoinHandle;
 use std::time::Instant;
 
 use tfsi_protocol::{
-    expect_field, AdvanceRequest, FieldData, FunctionSpace, Participant, ParticipantKind,
-    ProtocolError, Register, ServeOptions, ServeSummary,
+    expect_field, AdvanceRequest, FieldData, FunctionSpace, HeatBalance, Participant,
+    ParticipantKind, ProtocolError, Register, ServeOptions, ServeSummary,
 };
 
 use crate::cells::FoamCells;
@@ -70,6 +70,11 @@ pub struct AdvanceOutputs {
     pub temperature: Vec<f64>,
     /// Pa.
     pub pressure: Vec<f64>,
+    /// The step's heat balance as OpenFOAM's finite volumes count it (W per
+    /// unit depth), if known.
+    pub heat_balance: Option<HeatBalance>,
+    /// [lowest, highest] temperature data so far (K), if known.
+    pub temperature_bounds: Option<(f64, f64)>,
     /// Wall seconds of OpenFOAM's own time step.
     pub solve_seconds: f64,
     /// Wall seconds of the C++ adapter (rewind, scatter, gather).
@@ -171,7 +176,7 @@ impl FoamParticipant {
         for &c in order {
             velocity.extend_from_slice(&o.velocity[c * DIM..(c + 1) * DIM]);
         }
-        Ok(vec![
+        let mut fields = vec![
             FieldData::new("velocity", DIM, velocity),
             FieldData::new(
                 "temperature",
@@ -183,7 +188,13 @@ impl FoamParticipant {
                 1,
                 order.iter().map(|&c| o.pressure[c]).collect(),
             ),
-        ])
+        ];
+        fields.extend(o.heat_balance.map(HeatBalance::to_field));
+        fields.extend(
+            o.temperature_bounds
+                .map(|(lo, hi)| tfsi_protocol::diagnostics::bounds_field(lo, hi)),
+        );
+        Ok(fields)
     }
 }
 

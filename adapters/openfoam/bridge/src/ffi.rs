@@ -7,6 +7,8 @@
 use std::ffi::{c_char, CStr};
 use std::sync::Mutex;
 
+use tfsi_protocol::HeatBalance;
+
 use crate::bridge::{AdvanceOutputs, Bridge, Reply, Request, DIM};
 use crate::cells::from_polygons;
 use crate::output::{CellState, OutputSettings, ENV_OUTPUT};
@@ -259,16 +261,22 @@ pub unsafe extern "C" fn tfsi_bridge_wait(
 }
 
 /// Answer the pending advance: velocity 2 n_cells, temperature (K) and
-/// pressure (Pa) n_cells each, in OpenFOAM order.
+/// pressure (Pa) n_cells each, in OpenFOAM order; the step's heat balance
+/// (4 values: stored, boundary, source, exchanged, W per unit depth) and
+/// the bounds of the temperature data (2 values, K), each sent when not
+/// null.
 ///
 /// # Safety
 /// Arrays as described, `err` with `err_len` writable bytes.
 #[no_mangle]
+#[allow(clippy::too_many_arguments)]
 pub unsafe extern "C" fn tfsi_bridge_reply_advance(
     n_cells: u64,
     velocity: *const f64,
     temperature: *const f64,
     pressure: *const f64,
+    heat_balance: *const f64,
+    temperature_bounds: *const f64,
     solve_seconds: f64,
     adapter_seconds: f64,
     err: *mut c_char,
@@ -276,10 +284,25 @@ pub unsafe extern "C" fn tfsi_bridge_reply_advance(
 ) -> i32 {
     let n = n_cells as usize;
     let result = (|| {
+        let heat_balance = (!heat_balance.is_null())
+            .then(|| slice(heat_balance, 4))
+            .transpose()?
+            .map(|b| HeatBalance {
+                stored: b[0],
+                boundary: b[1],
+                source: b[2],
+                exchanged: b[3],
+            });
+        let temperature_bounds = (!temperature_bounds.is_null())
+            .then(|| slice(temperature_bounds, 2))
+            .transpose()?
+            .map(|b| (b[0], b[1]));
         let outputs = AdvanceOutputs {
             velocity: slice(velocity, DIM * n)?.to_vec(),
             temperature: slice(temperature, n)?.to_vec(),
             pressure: slice(pressure, n)?.to_vec(),
+            heat_balance,
+            temperature_bounds,
             solve_seconds,
             adapter_seconds,
         };

@@ -1,14 +1,15 @@
 //! The bridge without OpenFOAM: a test thread plays the functionObject,
 //! a test coordinator sends requests over loopback. Checks the cell order
 //! (registered vs OpenFOAM), chi = weight / area, input validation, and that
-//! the session's end reaches the OpenFOAM side as an error.
+//! the session's end reaches the OpenFOAM side as an error, and the heat
+//! balance and temperature bounds reach the coordinator.
 
 use std::time::Duration;
 
 use tfsi_openfoam_bridge::{from_polygons, AdvanceOutputs, Bridge, Reply, Request};
 use tfsi_protocol::{
-    AdvanceRequest, Coordinator, CoordinatorOptions, FieldData, FunctionSpace, ParticipantKind,
-    ServeOptions,
+    AdvanceRequest, Coordinator, CoordinatorOptions, FieldData, FunctionSpace, HeatBalance,
+    ParticipantKind, ServeOptions,
 };
 
 /// Two OpenFOAM cells: a triangle (cell 0, area 0.5) and a clockwise unit
@@ -50,6 +51,13 @@ fn requests_reach_the_solver_thread_in_its_cell_order_and_answers_come_back() {
                             velocity: a.velocity.clone(),
                             temperature: a.temperature.clone(),
                             pressure: a.chi.clone(),
+                            heat_balance: Some(HeatBalance {
+                                stored: 4.0,
+                                boundary: 3.0,
+                                source: 2.0,
+                                exchanged: -1.0,
+                            }),
+                            temperature_bounds: Some((290.0, 310.0)),
                             solve_seconds: 0.0,
                             adapter_seconds: 0.0,
                         })))
@@ -89,6 +97,14 @@ fn requests_reach_the_solver_thread_in_its_cell_order_and_answers_come_back() {
     assert_eq!(get("velocity"), vec![1.0, 2.0, 3.0, 4.0]);
     assert_eq!(get("temperature"), vec![300.0, 310.0]);
     assert_eq!(get("pressure"), vec![0.5, 0.2], "chi = weight / area");
+    // The diagnostics travel as the protocol's optional fields.
+    let balance = HeatBalance::from_fields(&out).expect("a heat balance");
+    assert_eq!((balance.stored, balance.exchanged), (4.0, -1.0));
+    assert_eq!(balance.imbalance(), 0.0);
+    assert_eq!(
+        tfsi_protocol::diagnostics::bounds_from_fields(&out),
+        Some((290.0, 310.0))
+    );
 
     // A failure inside the solver comes back as Failed with its message.
     let mut again = req.clone();
