@@ -1194,3 +1194,249 @@ fn check_validates_an_openfoam_case() {
     assert!(!out.status.success());
     assert!(text.contains("fluid.parameters.nx"), "{text}");
 }
+
+// ------------------------------------ changing dt, heat balance, data bounds
+
+/// cases/hot_block on OpenFOAM (backward, a flow through the inlet and
+/// outlet, the penalised block) on coarse grids: 40 x 10 fluid cells of
+/// 1 cm, 10 x 4 rock cells.
+fn coarse_hot_block(dt: f64, end_time: f64) -> String {
+    let text = edit(
+        &openfoam_case("hot_block"),
+        "end_time = 4.0\ndt = 0.1",
+        &format!("end_time = {end_time:?}\ndt = {dt:?}"),
+    );
+    let text = edit(&text, "cells = [80, 20]", "cells = [40, 10]");
+    edit(&text, "cells = [20, 8]", "cells = [10, 4]")
+}
+
+/// 3.2 on OpenFOAM as a transient from 305 K (quasi-static solid), `steps`
+/// of `dt`.
+fn transient_foam_two_blocks(dt: f64, steps: usize) -> String {
+    let text = edit(
+        &openfoam_case("two_blocks"),
+        "end_time = 1e9\ndt = 1e9",
+        &format!("end_time = {:?}\ndt = {dt:?}", dt * steps as f64),
+    );
+    edit(
+        &text,
+        "analysis = \"steady\"",
+        "analysis = \"quasi_static\"",
+    )
+}
+
+#[test]
+fn openfoam_lands_on_an_end_time_that_is_not_a_multiple_of_dt() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
+        return;
+    }
+    // Steps of 0.1 s to 0.25 s: the last is cut to 0.05 s, which OpenFOAM
+    // takes as asked (its commit is refused unless its clock agrees).
+    let run = run_ok("hot-block-cut-step", &coarse_hot_block(0.1, 0.25));
+    let times = steps_column(&run, "time");
+    let dts = steps_column(&run, "dt");
+    assert_eq!(times.len(), 3, "{times:?}");
+    assert_eq!(*times.last().unwrap(), 0.25, "{times:?}");
+    for (got, want) in dts.iter().zip([0.1, 0.1, 0.05]) {
+        assert!((got - want).abs() < 1e-12, "{dts:?}");
+    }
+    // OpenFOAM ends where the coordinator does: the committed state is
+    // written at 0.25 s, and fluid.pvd's last entry is at 0.25 s.
+    assert!(
+        run.join("fluid_case/0.25/T").is_file(),
+        "no OpenFOAM time folder 0.25"
+    );
+    let (t, _) = last_fluid_vtu(&run);
+    assert_eq!(t, 0.25);
+    // The cut step's storage is counted with its own dt: the balance
+    // closes there as in the others.
+    let rel = steps_column(&run, "heat_imbalance_rel");
+    assert!(rel.iter().all(|r| *r < 1e-6), "{rel:?}");
+}
+
+/// 3.2 on OpenFOAM from 300 K everywhere, the solid's right face heated at
+/// 20 K/s; one coupling iteration per step with a tolerance of 1 % on the
+/// solid temperature's change: a 1 s step changes it by 1.5 %, half steps
+/// by 0.73 %. With `reduce_dt` the first step of 1 s fails and is solved
+/// again at 0.5 s.
+fn two_blocks_ramp(dt: f64, scheme: &str) -> String {
+    let text = edit(
+        &openfoam_case("two_blocks"),
+        "end_time = 1e9\ndt = 1e9",
+        &format!("end_time = 1.0\ndt = {dt:?}"),
+    );
+    let text = edit(
+        &text,
+        "max_iterations = 30\ntolerance = 1e-8",
+        "max_iterations = 1\ntolerance = 1e-2\non_unconverged = \"reduce_dt\"",
+    );
+    let text = edit(
+        &text,
+        "analysis = \"steady\"",
+        "analysis = \"quasi_static\"",
+    );
+    let text = edit(
+        &text,
+        "reference_temperature = 305.0",
+        "reference_temperature = 300.0",
+    );
+    let text = edit(
+        &text,
+        "temperature = 310.0",
+        "temperature = \"300 + 20 * t\"",
+    );
+    let text = edit(&text, "T_INIT = 305", "T_INIT = 300");
+    let text = edit(&text, "T_RIGHT = 310", "T_RIGHT = 300");
+    format!("{text}DDT_SCHEME = \"{scheme}\"\n")
+}
+
+#[test]
+fn openfoam_solves_a_failed_step_again_at_half_the_dt_as_a_fresh_run_would() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
+        return;
+    }
+    // The run with reduce_dt tries its first step at 1 s, fails, and takes
+    // two steps of 0.5 s; the other takes 0.5 s steps from the start. Every
+    // field exchanged in the accepted steps is the same, bit for bit: the
+    // failed attempt left nothing behind (fields, old time levels, deltaT0).
+    for scheme in ["Euler", "backward"] {
+        let reduced = run_ok(
+            &format!("ramp-reduced-{scheme}"),
+            &two_blocks_ramp(1.0, scheme),
+        );
+        let fresh = run_ok(
+            &format!("ramp-fresh-{scheme}"),
+            &two_blocks_ramp(0.5, scheme),
+        );
+        assert_eq!(steps_column(&reduced, "dt"), [0.5, 0.5], "{scheme}");
+        assert_eq!(steps_column(&fresh, "dt"), [0.5, 0.5], "{scheme}");
+        let flags = steps_text_column(&reduced, "flags");
+        assert!(flags[0].contains("reduced_dt"), "{scheme}: {flags:?}");
+        let (a, b) = (
+            RunRecord::read(&reduced.join("run.mcap")).unwrap(),
+            RunRecord::read(&fresh.join("run.mcap")).unwrap(),
+        );
+        for step in [1u64, 2] {
+            for (participant, field) in [
+                ("fluid", "velocity"),
+                ("fluid", "temperature"),
+                ("fluid", "solid_temperature"),
+                ("solid", "temperature"),
+                ("solid", "heat_rate"),
+            ] {
+                let get = |r: &RunRecord| {
+                    recorded_field(r, participant, field, step)
+                        .unwrap_or_else(|| panic!("no {participant} {field} at step {step}"))
+                        .values
+                        .clone()
+                };
+                assert_eq!(
+                    get(&a),
+                    get(&b),
+                    "{scheme}: step {step} {participant} {field}, reduced vs fresh"
+                );
+            }
+        }
+        eprintln!("{scheme}: a step solved again at dt/2 = the fresh run's, bit for bit");
+    }
+}
+
+/// What OpenFOAM's T solver leaves of the fluid's heat balance in `step`
+/// (W/m): it stops at sum |b - A T| <= 1e-13 normFactor (the templates'
+/// tolerance, relTol 0), normFactor = sum |A (T - mean T)| + |b - A mean
+/// T| ~ 2 sum |A (T - mean T)|, whose diagonal is V (a/dt + chi/eps) with a
+/// <= 2 (Euler 1, backward 1 + dt/(dt + dt0)); times rho c per unit depth,
+/// with ten times the room for the off-diagonal terms.
+fn solver_allowance(record: &RunRecord, step: u64, dt: f64, eps: f64, rho_c: f64) -> f64 {
+    let mesh = recorded_mesh(record, "fluid");
+    let get = |name: &str| {
+        &recorded_field(record, "fluid", name, step)
+            .unwrap_or_else(|| panic!("no fluid {name} at step {step}"))
+            .values
+    };
+    let (t, weight) = (get("temperature"), get("penalty_weight"));
+    let mean = t.iter().sum::<f64>() / t.len() as f64;
+    let diagonal: f64 = mesh
+        .iter_cells()
+        .map(|(c, kind, nodes, _)| {
+            let corners: Vec<_> = nodes[..kind.n_vertices()]
+                .iter()
+                .map(|&n| [mesh.points[n][0], mesh.points[n][1]])
+                .collect();
+            let area = tfsi_mesh::geometry::polygon::polygon_area(&corners);
+            (2.0 * area / dt + weight[c] / eps) * (t[c] - mean).abs()
+        })
+        .sum();
+    10.0 * 1e-13 * 2.0 * rho_c * diagonal
+}
+
+#[test]
+fn openfoam_heat_balance_closes_to_the_solver_tolerance() {
+    if !openfoam_ready("OpenFOAM end-to-end test") {
+        return;
+    }
+    // Short coarse transients: 3.2 (conduction through prescribed
+    // temperatures, Euler, GAMG), the hot block (advection through the inlet
+    // and outlet, viscous heating, backward, PBiCGStab) and 3.1 (periodic:
+    // the cyclic faces are internal, viscous heating, four PIMPLE passes).
+    // Summed over the cells, T's equation gives stored = boundary + source +
+    // exchanged but for the T solver's residual; the solid's balance is
+    // exact by construction, so steps.csv's heat_imbalance is the fluid's.
+    let couette = edit(
+        &edit(
+            &openfoam_case("couette"),
+            "end_time = 1e9\ndt = 1e9",
+            "end_time = 1.0\ndt = 0.5",
+        ),
+        "NY = 21",
+        "NY = 11",
+    );
+    let cases = [
+        (
+            "two-blocks",
+            transient_foam_two_blocks(0.5, 2),
+            1e-6,
+            (300.0, 310.0),
+        ),
+        (
+            "hot-block",
+            coarse_hot_block(0.1, 0.3),
+            1e-3,
+            (323.0, 383.0),
+        ),
+        ("couette", couette, 1e-6, (273.0, 283.0)),
+    ];
+    let rho_c = 1000.0 * 4200.0;
+    for (name, text, eps, bounds) in cases {
+        let run = run_ok(&format!("balance-{name}"), &text);
+        let record = RunRecord::read(&run.join("run.mcap")).unwrap();
+        let dts = steps_column(&run, "dt");
+        let imbalance = steps_column(&run, "heat_imbalance");
+        let relative = steps_column(&run, "heat_imbalance_rel");
+        let mismatch = steps_column(&run, "heat_exchange_mismatch");
+        let heat = steps_column(&run, "heat_rate");
+        let (lo, hi) = (
+            steps_column(&run, "data_min"),
+            steps_column(&run, "data_max"),
+        );
+        for (k, &dt) in dts.iter().enumerate() {
+            let step = k as u64 + 1;
+            let watts = imbalance[k] / dt;
+            let allowed = solver_allowance(&record, step, dt, eps, rho_c);
+            eprintln!(
+                "{name} step {step}: imbalance {watts:.2e} W/m (allowed {allowed:.1e}), \
+                 {:.2e} relative; exchange mismatch {:.2e} W/m of {:.4e}",
+                relative[k],
+                mismatch[k] / dt,
+                heat[k]
+            );
+            assert!(watts.abs() <= allowed, "{name} step {step}: {watts:e} W/m");
+            // What the fluid says it gives is what the solid receives.
+            assert!(
+                (mismatch[k] / dt).abs() <= 1e-9 * heat[k].abs() + 1e-12,
+                "{name} step {step}"
+            );
+            assert_eq!((lo[k], hi[k]), bounds, "{name} step {step}: data bounds");
+        }
+    }
+}

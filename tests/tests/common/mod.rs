@@ -116,6 +116,21 @@ pub fn steps_column(run: &Path, name: &str) -> Vec<f64> {
         .collect()
 }
 
+/// Column `name` of a run's steps.csv as text (the flags), one entry per
+/// step.
+pub fn steps_text_column(run: &Path, name: &str) -> Vec<String> {
+    let csv = std::fs::read_to_string(run.join("steps.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("steps.csv has no column {name}: {header:?}"));
+    lines
+        .map(|l| l.split(',').nth(k).unwrap_or_default().to_string())
+        .collect()
+}
+
 /// Run `coordinator up` on `text` to its end; returns the output and the
 /// run directory.
 pub fn up(name: &str, text: &str) -> (Output, PathBuf) {
