@@ -4,10 +4,11 @@
 # Usage: adapters/openfoam/prepare_case.sh <template> <dest> <dt> <end_time> \
 #            <eps> <rho> <cp> <mu> <k> [NAME=VALUE ...]
 #   template  a folder under foam_cases/ (couette, two_blocks, flow_regimes,
-#             asperities) or a path to a template folder
+#             asperities, rock_face, hot_block) or a path to a template folder
 #   dest      the case folder to create (refused if it exists and was not
 #             prepared by this script; a prepared one is replaced)
-#   dt        time step, s (must equal the coordinator's dt)
+#   dt        time step, s (the case's deltaT; each advance of the
+#             coordinator sets its own)
 #   end_time  s (informative: the coordinator ends the run with finish)
 #   eps       penalty relaxation time, s
 #   rho, cp, mu, k   fluid density (kg/m3), heat capacity (J/(kg K)),
