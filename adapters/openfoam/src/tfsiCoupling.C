@@ -197,7 +197,8 @@ Foam::functionObjects::tfsiCoupling::tfsiCoupling
     committedLowest_(GREAT),
     committedHighest_(-GREAT),
     stepLowest_(GREAT),
-    stepHighest_(-GREAT)
+    stepHighest_(-GREAT),
+    noBalanceLogged_(false)
 {
     read(dict);
     checkDdtSchemes();
@@ -688,6 +689,18 @@ void Foam::functionObjects::tfsiCoupling::replyAdvance(double solveSeconds)
 
     FixedList<scalar, 4> balance(Zero);
     const bool balanced = heatBalance(balance);
+    if (!balanced && !noBalanceLogged_)
+    {
+        Info<< "tfsiCoupling: the answers carry no heat balance: "
+            << (
+                   Cp_ > 0
+                 ? "T's equation had no tfsiPenalty fvOption (or names no"
+                   " phi and alphaEff, as buoyantBoussinesqPimpleFoam does)"
+                 : "Cp is not set in the tfsiCoupling entry"
+               )
+            << endl;
+        noBalanceLogged_ = true;
+    }
     stepLowest_ = committedLowest_;
     stepHighest_ = committedHighest_;
     widenByPrescribed(stepLowest_, stepHighest_);

@@ -130,6 +130,8 @@ class tfsiCoupling
     scalar committedHighest_;
     scalar stepLowest_;
     scalar stepHighest_;
+    //- Whether the log says why the answers carry no heat balance
+    bool noBalanceLogged_;
 
     autoPtr<volScalarField> solidFraction_;
 
