@@ -790,10 +790,11 @@ bool Foam::functionObjects::tfsiCoupling::serve()
         else if (kind == TFSI_ADVANCE)
         {
             OStringStream problem;
-            if (!(dt > 0) || dt > GREAT)
+            if (!(dt > 0 && dt < GREAT))
             {
                 problem << "advance of step " << label(step)
-                    << " with dt = " << dt << " s; dt must be positive";
+                    << " with dt = " << dt << " s; dt must be positive"
+                    << " and finite";
             }
             else if (solving_ && step != step_)
             {
