@@ -23,6 +23,8 @@ typedef struct
     uint64_t step;
     double t;
     double dt;
+    /* K the heat balance counts advected heat from (0 if not sent) */
+    double reference_temperature;
 } TfsiRequest;
 
 int tfsi_bridge_start(uint64_t n_points, const double* points_xy,

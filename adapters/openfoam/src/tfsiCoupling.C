@@ -190,6 +190,7 @@ Foam::functionObjects::tfsiCoupling::tfsiCoupling
     solving_(false),
     step_(0),
     stepDt_(runTime.deltaTValue()),
+    referenceTemperature_(0),
     ended_(false),
     stepsCommitted_(0),
     solveStart_(clock::now()),
@@ -334,8 +335,11 @@ bool Foam::functionObjects::tfsiCoupling::heatBalance
     // fluxes cancel, so the storage equals what the boundary faces let in
     // (conduction alphaEff |Sf| snGrad(T), advection phi T_b, the face values
     // the convection scheme's boundary coefficients give), the source and
-    // the penalty, to the linear solver's tolerance. Times rho c, per unit
-    // depth.
+    // the penalty, to the linear solver's tolerance. Advected heat is counted
+    // from T_ref, phi (T_b - T_ref): the rest, -T_ref sum phi_b, is the heat
+    // of the volume the flux makes inside (the overlap's dilatation, the
+    // pressure solver's continuity error), which the conservative form makes
+    // at 0 K; it is counted with the source. Times rho c, per unit depth.
     const tfsi::EnergyTerms& e = tfsi::EnergyTerms::get();
     const tfsi::PenaltyData& d = tfsi::PenaltyData::get();
     if (e.timeIndex != time_.timeIndex() || !(Cp_ > 0) || !d.ready)
@@ -351,7 +355,8 @@ bool Foam::functionObjects::tfsiCoupling::heatBalance
     // combination of three levels with backward.
     const scalarField rate(fvc::ddt(T)().primitiveField());
 
-    scalar stored = 0, boundary = 0, source = 0, exchanged = 0;
+    const scalar Tref = referenceTemperature_;
+    scalar stored = 0, boundary = 0, source = 0, exchanged = 0, made = 0;
     forAll(V, celli)
     {
         const scalar kept = e.heatStorage ? 1 : 1 - d.chi[celli];
@@ -376,9 +381,11 @@ bool Foam::functionObjects::tfsiCoupling::heatBalance
         const scalarField& phi = e.boundaryFlux[patchi];
         forAll(Tb, i)
         {
-            boundary += alpha[i]*magSf[i]*snGrad[i] - phi[i]*Tb[i];
+            boundary += alpha[i]*magSf[i]*snGrad[i] - phi[i]*(Tb[i] - Tref);
+            made += phi[i];
         }
     }
+    source -= Tref*made;
     reduce(stored, sumOp<scalar>());
     reduce(boundary, sumOp<scalar>());
     reduce(source, sumOp<scalar>());
@@ -734,13 +741,13 @@ bool Foam::functionObjects::tfsiCoupling::serve()
     const label nAll = cells_.size();
     while (true)
     {
-        List<scalar> header(5, Zero);
+        List<scalar> header(6, Zero);
         string error;
         List<scalar> allChi, allUx, allUy, allT, allFraction;
         if (Pstream::master())
         {
             List<scalar> chi(nAll), u(2*nAll), T(nAll), fraction(nAll);
-            TfsiRequest req = {0, 0, 0, 0, 0};
+            TfsiRequest req = {0, 0, 0, 0, 0, 0};
             char message[messageSize];
             const int kind = tfsi_bridge_wait
             (
@@ -752,6 +759,7 @@ bool Foam::functionObjects::tfsiCoupling::serve()
             header[2] = req.step;
             header[3] = req.t;
             header[4] = req.dt;
+            header[5] = req.reference_temperature;
             if (kind == TFSI_ERROR)
             {
                 error = message;
@@ -823,6 +831,7 @@ bool Foam::functionObjects::tfsiCoupling::serve()
             solving_ = true;
             step_ = step;
             stepDt_ = dt;
+            referenceTemperature_ = header[5];
 
             scalarField chi(nLocal), ux(nLocal), uy(nLocal), T(nLocal);
             scalarField fraction(nLocal);

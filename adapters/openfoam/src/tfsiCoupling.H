@@ -116,6 +116,8 @@ class tfsiCoupling
     bool solving_;      // a step was handed to the solver, not yet committed
     uint64_t step_;
     scalar stepDt_;     // its dt
+    //- K the heat balance counts advected heat from (the request's)
+    scalar referenceTemperature_;
     bool ended_;
     label stepsCommitted_;
 

@@ -10,6 +10,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
+use tfsi_protocol::diagnostics::REFERENCE_TEMPERATURE;
 use tfsi_protocol::{
     expect_field, AdvanceRequest, FieldData, FunctionSpace, HeatBalance, Participant,
     ParticipantKind, ProtocolError, Register, ServeOptions, ServeSummary,
@@ -51,6 +52,9 @@ pub struct AdvanceInputs {
     pub temperature: Vec<f64>,
     /// The coordinator's solid fraction, for output only.
     pub fraction: Vec<f64>,
+    /// K the heat balance counts advected heat from
+    /// (tfsi_protocol::diagnostics::REFERENCE_TEMPERATURE; 0 if not sent).
+    pub reference_temperature: f64,
 }
 
 /// What the OpenFOAM thread is asked to do.
@@ -133,6 +137,20 @@ impl FoamParticipant {
         let velocity = field("solid_velocity", DIM)?;
         let temperature = field("solid_temperature", 1)?;
         let fraction = field("solid_fraction", 1)?;
+        let reference_temperature = match req
+            .inputs
+            .iter()
+            .find(|f| f.name == REFERENCE_TEMPERATURE)
+            .map(|f| f.values.as_slice())
+        {
+            None => 0.0,
+            Some(&[t]) if t.is_finite() => t,
+            Some(v) => {
+                return Err(format!(
+                    "field `{REFERENCE_TEMPERATURE}` must be one finite temperature (K), got {v:?}"
+                ))
+            }
+        };
         let mut out = AdvanceInputs {
             step: req.step,
             iteration: req.iteration,
@@ -142,6 +160,7 @@ impl FoamParticipant {
             velocity: vec![0.0; n * DIM],
             temperature: vec![0.0; n],
             fraction: vec![0.0; n],
+            reference_temperature,
         };
         for (d, &c) in self.cells.dof_to_cell.iter().enumerate() {
             let chi = weight.values[d] / self.cells.areas[c];

@@ -28,6 +28,8 @@ pub struct TfsiRequest {
     pub step: u64,
     pub t: f64,
     pub dt: f64,
+    /// K the heat balance counts advected heat from (0 if not sent).
+    pub reference_temperature: f64,
 }
 
 fn write_message(buf: *mut c_char, len: usize, message: &str) {
@@ -213,6 +215,7 @@ pub unsafe extern "C" fn tfsi_bridge_wait(
         out.step = 0;
         out.t = 0.0;
         out.dt = 0.0;
+        out.reference_temperature = 0.0;
         Ok(match r {
             Request::Advance(inputs) => {
                 let n = n_cells as usize;
@@ -233,6 +236,7 @@ pub unsafe extern "C" fn tfsi_bridge_wait(
                 out.iteration = inputs.iteration;
                 out.t = inputs.t;
                 out.dt = inputs.dt;
+                out.reference_temperature = inputs.reference_temperature;
                 TFSI_ADVANCE
             }
             Request::Commit { step, t } => {

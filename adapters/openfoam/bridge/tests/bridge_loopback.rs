@@ -25,6 +25,7 @@ fn inputs(weight: [f64; 2]) -> Vec<FieldData> {
         FieldData::new("solid_velocity", 2, vec![1.0, 2.0, 3.0, 4.0]),
         FieldData::new("solid_temperature", 1, vec![300.0, 310.0]),
         FieldData::new("solid_fraction", 1, vec![0.25, 1.0]),
+        FieldData::new("reference_temperature", 1, vec![305.0]),
     ]
 }
 
@@ -125,9 +126,13 @@ fn requests_reach_the_solver_thread_in_its_cell_order_and_answers_come_back() {
     let err = fluid.advance(&bad, t).unwrap_err().to_string();
     assert!(err.contains("not finite"), "{err}");
     bad.inputs = inputs([0.5, 0.1]);
-    bad.inputs.pop();
+    bad.inputs.retain(|f| f.name != "solid_fraction");
     let err = fluid.advance(&bad, t).unwrap_err().to_string();
     assert!(err.contains("solid_fraction"), "{err}");
+    bad.inputs = inputs([0.5, 0.1]);
+    bad.inputs.last_mut().unwrap().values = vec![f64::INFINITY];
+    let err = fluid.advance(&bad, t).unwrap_err().to_string();
+    assert!(err.contains("reference_temperature"), "{err}");
 
     fluid.commit(0, 0.1, t).unwrap();
     fluid.finish("done", t).unwrap();
@@ -136,6 +141,7 @@ fn requests_reach_the_solver_thread_in_its_cell_order_and_answers_come_back() {
     assert_eq!(seen[0].chi, vec![0.2, 0.5]);
     assert_eq!(seen[0].velocity, vec![3.0, 4.0, 1.0, 2.0]);
     assert_eq!(seen[0].fraction, vec![1.0, 0.25]);
+    assert_eq!(seen[0].reference_temperature, 305.0);
     assert_eq!(summary.commits, 1);
 }
 
