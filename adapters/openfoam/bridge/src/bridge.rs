@@ -10,9 +10,10 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
+use tfsi_protocol::diagnostics::REFERENCE_TEMPERATURE;
 use tfsi_protocol::{
-    expect_field, AdvanceRequest, FieldData, FunctionSpace, Participant, ParticipantKind,
-    ProtocolError, Register, ServeOptions, ServeSummary,
+    expect_field, AdvanceRequest, FieldData, FunctionSpace, HeatBalance, Participant,
+    ParticipantKind, ProtocolError, Register, ServeOptions, ServeSummary,
 };
 
 use crate::cells::FoamCells;
@@ -51,6 +52,9 @@ pub struct AdvanceInputs {
     pub temperature: Vec<f64>,
     /// The coordinator's solid fraction, for output only.
     pub fraction: Vec<f64>,
+    /// K the heat balance counts advected heat from
+    /// (tfsi_protocol::diagnostics::REFERENCE_TEMPERATURE; 0 if not sent).
+    pub reference_temperature: f64,
 }
 
 /// What the OpenFOAM thread is asked to do.
@@ -70,6 +74,11 @@ pub struct AdvanceOutputs {
     pub temperature: Vec<f64>,
     /// Pa.
     pub pressure: Vec<f64>,
+    /// The step's heat balance as OpenFOAM's finite volumes count it (W per
+    /// unit depth), if known.
+    pub heat_balance: Option<HeatBalance>,
+    /// [lowest, highest] temperature data so far (K), if known.
+    pub temperature_bounds: Option<(f64, f64)>,
     /// Wall seconds of OpenFOAM's own time step.
     pub solve_seconds: f64,
     /// Wall seconds of the C++ adapter (rewind, scatter, gather).
@@ -128,6 +137,20 @@ impl FoamParticipant {
         let velocity = field("solid_velocity", DIM)?;
         let temperature = field("solid_temperature", 1)?;
         let fraction = field("solid_fraction", 1)?;
+        let reference_temperature = match req
+            .inputs
+            .iter()
+            .find(|f| f.name == REFERENCE_TEMPERATURE)
+            .map(|f| f.values.as_slice())
+        {
+            None => 0.0,
+            Some(&[t]) if t.is_finite() => t,
+            Some(v) => {
+                return Err(format!(
+                    "field `{REFERENCE_TEMPERATURE}` must be one finite temperature (K), got {v:?}"
+                ))
+            }
+        };
         let mut out = AdvanceInputs {
             step: req.step,
             iteration: req.iteration,
@@ -137,6 +160,7 @@ impl FoamParticipant {
             velocity: vec![0.0; n * DIM],
             temperature: vec![0.0; n],
             fraction: vec![0.0; n],
+            reference_temperature,
         };
         for (d, &c) in self.cells.dof_to_cell.iter().enumerate() {
             let chi = weight.values[d] / self.cells.areas[c];
@@ -171,7 +195,7 @@ impl FoamParticipant {
         for &c in order {
             velocity.extend_from_slice(&o.velocity[c * DIM..(c + 1) * DIM]);
         }
-        Ok(vec![
+        let mut fields = vec![
             FieldData::new("velocity", DIM, velocity),
             FieldData::new(
                 "temperature",
@@ -183,7 +207,13 @@ impl FoamParticipant {
                 1,
                 order.iter().map(|&c| o.pressure[c]).collect(),
             ),
-        ])
+        ];
+        fields.extend(o.heat_balance.map(HeatBalance::to_field));
+        fields.extend(
+            o.temperature_bounds
+                .map(|(lo, hi)| tfsi_protocol::diagnostics::bounds_field(lo, hi)),
+        );
+        Ok(fields)
     }
 }
 
