@@ -12,7 +12,12 @@
 //!
 //! - its water part as its own rule minus points over the covered part
 //!   (negative weights): the covered pieces' points, and a Gauss rule on each
-//!   wholly covered piece; a cell covered whole has no points;
+//!   wholly covered piece; a cell covered whole has no points. The covered
+//!   part of a cut cell keeps a thousandth of the water's equation (an
+//!   ersatz material, [`ERSATZ`]): a dof whose support holds a sliver of
+//!   water (a small cut cell) otherwise has next to no equation, and on
+//!   coarse cells at a slanted face such dofs grew without bound in a few
+//!   steps;
 //! - its interface points, where the penalty beta (T - T_s) with
 //!   beta = gamma k / h (h the cell's node spacing) acts: a Robin condition
 //!   whose error is a contact resistance h / (gamma k);
@@ -52,6 +57,12 @@ pub struct CutGeometry {
     /// Per dof: whether the solid covers its whole support.
     pub dry: Vec<bool>,
 }
+
+/// The fraction of the water's storage and conduction the covered part of a
+/// cut cell keeps. Its cost: the solid there stores 1e-3 rho_f c_f more
+/// (0.4 % of a rock's 0.95e6 J/(m^3 K) for water) and conducts 1e-3 k_f
+/// alongside it.
+pub const ERSATZ: f64 = 1e-3;
 
 /// Pieces a second-order cell is split into on the coupling mesh.
 const PIECES: usize = 4;
@@ -97,7 +108,7 @@ impl CutGeometry {
                 return Err(bad(format!("coupling cell {sub} does not exist")));
             }
             let xi = space.reference_point(c, x);
-            cut_points[c].push(space.point_geometry(c, xi, -w));
+            cut_points[c].push(space.point_geometry(c, xi, -(1.0 - ERSATZ) * w));
         }
         let cells: Vec<Coverage> = (0..n_cells)
             .map(|c| {
@@ -202,7 +213,7 @@ fn piece_rule(space: &Space, c: usize, m: usize) -> Vec<PointGeometry> {
         .map(|(&p, &w)| {
             let xi = map(p);
             // A piece is a quarter of the reference cell.
-            let jxw = -0.25 * w * space.jacobian(c, xi);
+            let jxw = -(1.0 - ERSATZ) * 0.25 * w * space.jacobian(c, xi);
             space.point_geometry(c, xi, jxw)
         })
         .collect()
@@ -221,7 +232,8 @@ mod tests {
             let area: f64 = space.geometry[0].jxw.iter().sum();
             for m in 0..PIECES {
                 let piece: f64 = piece_rule(&space, 0, m).iter().map(|p| -p.jxw).sum();
-                assert!((piece - 0.25 * area).abs() < 1e-14, "{shape:?} piece {m}");
+                let want = (1.0 - ERSATZ) * 0.25 * area;
+                assert!((piece - want).abs() < 1e-14, "{shape:?} piece {m}");
             }
         }
     }

@@ -304,7 +304,7 @@ fn heat_and_coldest_rock(run: &std::path::Path) -> (f64, f64) {
 /// times the exact heat. With the interface exchange the heat leaves
 /// through the face: the rock stays above the water and under that bound.
 /// Measured: volume 1.97x / 2.80x the exact heat, rock 322.3 / 313.4 K;
-/// interface 0.93x / 1.14x, rock 340.0 / 332.0 K.
+/// interface 1.02x / 1.15x, rock 334.4 / 331.8 K.
 #[test]
 fn on_coarse_cells_the_interface_exchange_keeps_the_rock_above_the_water() {
     let text = case("rock_face");

@@ -118,7 +118,7 @@ pub enum Trend {
         at: usize,
         to: f64,
     },
-    /// Falling by less than 5 % per iteration.
+    /// Falling by less than 5 % per iteration (but falling).
     Stagnating { rate: f64 },
     /// Falling, too slowly for the iterations allowed: about `more` more
     /// would be needed at this rate.
@@ -189,7 +189,8 @@ impl History {
     pub fn trend(&self) -> Option<Trend> {
         let last = *self.distances.last()?;
         let (at, best) = self.best()?;
-        if self.diverging() || (at == 0 && self.distances.len() > 1 && last > best) {
+        let growing = self.rate().is_some_and(|r| r >= 1.0) && last > best;
+        if self.diverging() || growing || (at == 0 && self.distances.len() > 1 && last > best) {
             // The field whose residual grew the most from that iteration.
             let grown = self.residuals.last()?.iter().enumerate().max_by(|a, b| {
                 let g = |i: usize, r: &FieldResidual| {
@@ -338,6 +339,12 @@ mod tests {
         assert!(matches!(
             history(&[10.0, 9.9, 9.8, 9.7]).trend(),
             Some(Trend::Stagnating { .. })
+        ));
+        // Growing over the last iterations, from a smallest value not 100
+        // times below: diverging, not stagnating.
+        assert!(matches!(
+            history(&[10.0, 1.0, 2.5, 6.0, 15.0]).trend(),
+            Some(Trend::Diverging { at: 1, .. })
         ));
         match history(&[1e3, 1e2, 1e1, 1.0 + 1e-9]).trend().unwrap() {
             Trend::Slow { rate, more } => {

@@ -815,7 +815,12 @@ impl Coupling<'_> {
                 iteration,
                 t_end,
             )?;
-            self.transfer.interface_backward(flux)?
+            // And the volume penalty's, where the fluid still holds dofs
+            // the solid (nearly) covers.
+            let mut heat = self.transfer.interface_backward(flux)?;
+            let held = heat_load.load(self.transfer.matrix(), &q, t_f, t_s)?;
+            heat.iter_mut().zip(&held).for_each(|(h, v)| *h += v);
+            heat
         } else {
             // The limited distributions weigh by the solid temperatures the
             // fluid was driven with and those it returned.
