@@ -119,3 +119,105 @@ fn an_expanding_block_and_a_hot_block_converge_with_the_defaults() {
     assert!(hot.contains("end_time = 0.3"));
     converges("defaults-hot-block", &hot);
 }
+
+/// The transient two-block case with its right side warming at 20 K/s and
+/// one coupling iteration allowed per step at a 1 % tolerance: a step's
+/// first sweep misses the tolerance by its change over the step, so a 1 s
+/// step fails and a 0.5 s step passes.
+fn warming_two_blocks(dt: f64, policy: &str) -> String {
+    let text = case("two_blocks");
+    for key in [
+        "end_time = 1.0\ndt = 1.0",
+        "max_iterations = 30\ntolerance = 1e-8",
+        "analysis = \"steady\"",
+        "scheme = \"steady\"",
+        "reference_temperature = 305.0",
+    ] {
+        assert!(text.contains(key), "{key}");
+    }
+    text.replace(
+        "end_time = 1.0\ndt = 1.0",
+        &format!("end_time = 1.0\ndt = {dt:?}"),
+    )
+    .replace(
+        "max_iterations = 30\ntolerance = 1e-8",
+        &format!("max_iterations = 1\ntolerance = 1e-2\non_unconverged = \"{policy}\""),
+    )
+    .replace("analysis = \"steady\"", "analysis = \"quasi_static\"")
+    .replace("scheme = \"steady\"", "scheme = \"euler\"")
+    .replace(
+        "reference_temperature = 305.0",
+        "reference_temperature = 300.0",
+    )
+    .replace("temperature = 310.0", "temperature = \"300 + 20 * t\"")
+    .replace(
+        "[fluid.boundary.left]",
+        "[fluid.initial]\ntemperature = 300.0\n\n[fluid.boundary.left]",
+    )
+}
+
+#[test]
+fn an_unconverged_step_ends_the_run_with_its_field_and_a_readable_record() {
+    let (out, run) = up("abort-unconverged", &warming_two_blocks(1.0, "abort"));
+    let err = stderr(&out);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("step 1 (t = 1.000000e0 s, dt = 1.000e0 s) did not converge in 1 iterations")
+            && err.contains("temperature residual"),
+        "{err}"
+    );
+    // The record holds the attempt.
+    let replay = coordinator(&["replay".as_ref(), run.join("run.mcap").as_os_str()]);
+    let text = String::from_utf8_lossy(&replay.stdout);
+    assert!(replay.status.success(), "{}", stderr(&replay));
+    assert!(
+        text.contains("step 1 not accepted: 1 iterations recorded"),
+        "{text}"
+    );
+}
+
+#[test]
+fn reduce_dt_takes_a_failed_step_again_at_half_the_dt_as_a_fresh_run_would() {
+    let (out, reduced) = up("reduce-dt", &warming_two_blocks(1.0, "reduce_dt"));
+    assert!(out.status.success(), "{}", stderr(&out));
+    let dts = steps_column(&reduced, "dt");
+    assert_eq!(dts, vec![0.5, 0.5], "the 1 s step is taken as two of 0.5 s");
+    let (out, fresh) = up("reduce-dt-fresh", &warming_two_blocks(0.5, "abort"));
+    assert!(out.status.success(), "{}", stderr(&out));
+    for participant in ["solid", "fluid"] {
+        let (_, a, _) = last_fields(&reduced, participant, "temperature");
+        let (_, b, _) = last_fields(&fresh, participant, "temperature");
+        let diff = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        eprintln!("{participant}: reduced dt against a fresh 0.5 s run, max |dT| = {diff:.3e} K");
+        assert!(diff < 1e-9 * 320.0, "{participant}: {diff} K");
+    }
+}
+
+/// The OpenFOAM twins (skipped loudly without OpenFOAM outside CI, as in
+/// e2e_openfoam.rs): 3.1, 3.2, the rock face and 3.3's fast regime.
+#[test]
+fn the_openfoam_cases_converge_with_the_defaults() {
+    if !openfoam_ready("OpenFOAM convergence test") {
+        return;
+    }
+    converges(
+        "defaults-couette-openfoam",
+        &case_text("couette", "tfsi_openfoam.toml"),
+    );
+    converges(
+        "defaults-two-blocks-openfoam",
+        &case_text("two_blocks", "tfsi_openfoam.toml"),
+    );
+    let rock_face =
+        case_text("rock_face", "tfsi_openfoam.toml").replace("end_time = 1.0", "end_time = 0.15");
+    assert!(rock_face.contains("end_time = 0.15"));
+    converges("defaults-rock-face-openfoam", &rock_face);
+    let fast = case_text("flow_regimes", "tfsi_openfoam_fast.toml")
+        .replace("end_time = 0.8", "end_time = 0.02");
+    assert!(fast.contains("end_time = 0.02"));
+    converges("defaults-flow-regimes-openfoam", &fast);
+}

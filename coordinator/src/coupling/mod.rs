@@ -493,11 +493,7 @@ impl Coupling<'_> {
                     cause: Box::new(error),
                 });
             };
-            tracing::warn!(
-                "step {} (t = {:.6e} s): {error}; solving it again with dt = {dt:.3e} s",
-                slot.step,
-                slot.t
-            );
+            tracing::warn!("{error}; solving the step again with dt = {dt:.3e} s");
             summary.retried_attempts += 1;
             first_iteration = summary.iterations - iterations_before_step;
         }
