@@ -234,20 +234,19 @@ impl Accelerator {
                 self.history.truncate(reuse_steps);
             }
         }
-        self.columns.clear();
-        self.previous = None;
-        self.best = None;
-        self.accelerated_from = None;
-        self.used_history = false;
-        self.reset_this_step = false;
-        self.field_floors.iter_mut().for_each(|f| *f = 0.0);
+        self.forget_step();
     }
 
     /// Begin the same time step again (another dt): its columns, and the
     /// past steps' (of another dt), are dropped rather than kept.
     pub fn restart_step(&mut self) {
-        self.columns.clear();
         self.history.clear();
+        self.forget_step();
+    }
+
+    /// Forget this step's iterates, columns, scales and safeguard state.
+    fn forget_step(&mut self) {
+        self.columns.clear();
         self.previous = None;
         self.best = None;
         self.accelerated_from = None;

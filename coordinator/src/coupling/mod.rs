@@ -365,6 +365,26 @@ fn setup_timings(timings: &mut BTreeMap<String, f64>, who: &str, out: &AdvanceRe
     }
 }
 
+/// One participant's advance, timed: the round trip as `<who>`, the
+/// participant's own solve inside it as `<who>_advance` (the rest is the
+/// exchange, the coupling's overhead, but for the wait for its deferred
+/// set-up, `<who>_setup_wait`).
+fn timed_advance(
+    peer: &mut dyn Peer,
+    req: &AdvanceRequest,
+    who: &str,
+    laps: &mut Laps,
+    summary: &mut RunSummary,
+) -> Result<AdvanceResponse, CouplingError> {
+    let out = peer.advance(req)?;
+    laps.lap(who);
+    laps.timings
+        .insert(format!("{who}_advance"), out.timings.advance_seconds);
+    setup_timings(&mut laps.timings, who, &out);
+    summary.participant_seconds += out.timings.advance_seconds;
+    Ok(out)
+}
+
 /// Accumulates wall time per phase of one iteration.
 struct Laps {
     clock: Instant,
@@ -727,15 +747,7 @@ impl Coupling<'_> {
             dt: slot.dt,
             inputs,
         };
-        let fluid_out = self.fluid.advance(&fluid_req)?;
-        laps.lap("fluid");
-        // The participant's own solve inside that round trip: the rest is
-        // the exchange (coupling overhead), but for the wait for its
-        // deferred set-up.
-        laps.timings
-            .insert("fluid_advance".into(), fluid_out.timings.advance_seconds);
-        setup_timings(&mut laps.timings, "fluid", &fluid_out);
-        summary.participant_seconds += fluid_out.timings.advance_seconds;
+        let fluid_out = timed_advance(self.fluid, &fluid_req, "fluid", &mut laps, summary)?;
         let u_f = field(&fluid_out.outputs, &fluid_name, "velocity", n_fluid, dim)?;
         let t_f = field(&fluid_out.outputs, &fluid_name, "temperature", n_fluid, 1)?;
         check_finite(
@@ -834,12 +846,7 @@ impl Coupling<'_> {
                 FieldData::new("heat_rate", 1, heat.clone()),
             ],
         };
-        let solid_out = self.solid.advance(&solid_req)?;
-        laps.lap("solid");
-        laps.timings
-            .insert("solid_advance".into(), solid_out.timings.advance_seconds);
-        setup_timings(&mut laps.timings, "solid", &solid_out);
-        summary.participant_seconds += solid_out.timings.advance_seconds;
+        let solid_out = timed_advance(self.solid, &solid_req, "solid", &mut laps, summary)?;
         let u_new = field(&solid_out.outputs, &solid_name, "velocity", n_solid, dim)?;
         let t_new = field(&solid_out.outputs, &solid_name, "temperature", n_solid, 1)?;
         let d_new = field(

@@ -143,28 +143,8 @@ impl StepsCsv {
             Num(step.contraction),
             step.flags.join(";")
         );
-        let heat = step.heat.map_or([f64::NAN; 6], |h| {
-            [
-                h.stored,
-                h.boundary,
-                h.source,
-                h.exchange_mismatch,
-                h.imbalance,
-                h.relative,
-            ]
-        });
-        let range = step.temperature.map_or([f64::NAN; 6], |r| {
-            [
-                r.fluid_min,
-                r.fluid_max,
-                r.solid_min,
-                r.solid_max,
-                r.data_min,
-                r.data_max,
-            ]
-        });
-        for v in heat.iter().chain(&range) {
-            let _ = write!(self.line, ",{}", Num(*v));
+        for v in step.heat_and_range_columns() {
+            let _ = write!(self.line, ",{}", Num(v));
         }
         self.line.push('\n');
         // One write per row, straight to the file: a crash keeps whole rows.

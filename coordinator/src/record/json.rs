@@ -99,6 +99,34 @@ pub struct StepRecord {
     pub temperature: Option<TemperatureRange>,
 }
 
+impl StepRecord {
+    /// The heat balance and the temperature range as steps.csv's columns
+    /// after `flags` (NaN where absent).
+    pub fn heat_and_range_columns(&self) -> [f64; 12] {
+        let heat = self.heat.map_or([f64::NAN; 6], |h| {
+            [
+                h.stored,
+                h.boundary,
+                h.source,
+                h.exchange_mismatch,
+                h.imbalance,
+                h.relative,
+            ]
+        });
+        let range = self.temperature.map_or([f64::NAN; 6], |r| {
+            [
+                r.fluid_min,
+                r.fluid_max,
+                r.solid_min,
+                r.solid_max,
+                r.data_min,
+                r.data_max,
+            ]
+        });
+        std::array::from_fn(|k| if k < 6 { heat[k] } else { range[k - 6] })
+    }
+}
+
 /// Heat over one step, J (J/m in 2D), summed over both participants as
 /// each one's discretisation counts it (docs/coupling.md, "Heat balance").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -200,26 +200,6 @@ const STEP_COLUMNS: [&str; 15] = [
 ];
 
 fn step_columns(s: &StepRecord) -> Vec<String> {
-    let heat = s.heat.map_or([f64::NAN; 6], |h| {
-        [
-            h.stored,
-            h.boundary,
-            h.source,
-            h.exchange_mismatch,
-            h.imbalance,
-            h.relative,
-        ]
-    });
-    let range = s.temperature.map_or([f64::NAN; 6], |r| {
-        [
-            r.fluid_min,
-            r.fluid_max,
-            r.solid_min,
-            r.solid_max,
-            r.data_min,
-            r.data_max,
-        ]
-    });
     let number = |v: f64| format!("{v:.4e}");
     let mut out = vec![number(s.dt), number(s.contraction), {
         let f = s.flags.join(";");
@@ -229,7 +209,7 @@ fn step_columns(s: &StepRecord) -> Vec<String> {
             f
         }
     }];
-    out.extend(heat.iter().chain(&range).map(|&v| number(v)));
+    out.extend(s.heat_and_range_columns().map(number));
     out
 }
 
